@@ -1,0 +1,1 @@
+//! Fast convolutions for CPU (im2col + matmul with an explicit backward).

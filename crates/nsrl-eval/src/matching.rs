@@ -1,0 +1,1 @@
+//! Matching detections to true change points: precision, recall, F1, delay.

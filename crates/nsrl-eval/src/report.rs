@@ -1,0 +1,1 @@
+//! Report plots (reward curves with bands, detection markers) and tables.

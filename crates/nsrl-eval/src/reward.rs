@@ -1,0 +1,1 @@
+//! Reward statistics over seeds: mean, 95 % t-interval, cumulative reward, recovery.

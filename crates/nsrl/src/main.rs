@@ -1,0 +1,67 @@
+//! The `nsrl` command line: environments, training, change detection,
+//! evaluation, experiments and benchmarks.
+//!
+//! Every user error (bad id, bad config field, malformed file, ...) is printed
+//! as one line on stderr and exits with code 2; nothing panics on user input.
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// Deep reinforcement learning in non-stationary environments.
+#[derive(Parser, Debug)]
+#[command(name = "nsrl", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Environments: list them, replay actions through one.
+    #[command(subcommand)]
+    Env(cmd::env::EnvCmd),
+    /// Train a learner on an environment.
+    Train(cmd::train::TrainArgs),
+    /// Two-sample statistics on CSV files (MMD, Wasserstein, Welch).
+    #[command(subcommand)]
+    Stat(cmd::stat::StatCmd),
+    /// Run a change detector on a stream read from a CSV file.
+    Detect(cmd::detect::DetectArgs),
+    /// Score detections against true change points.
+    #[command(subcommand)]
+    Eval(cmd::eval::EvalCmd),
+    /// Run an experiment (methods x seeds); with no arguments, the default
+    /// experiment.
+    Run(cmd::run::RunArgs),
+    /// Rebuild the report of an experiment folder.
+    Report(cmd::run::ReportArgs),
+    /// Benchmarks (speed and memory).
+    #[command(subcommand)]
+    Bench(cmd::bench::BenchCmd),
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("NSRL_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Env(c) => cmd::env::run(c),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Stat(c) => cmd::stat::run(c),
+        Command::Detect(a) => cmd::detect::run(a),
+        Command::Eval(c) => cmd::eval::run(c),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Report(a) => cmd::run::report(a),
+        Command::Bench(c) => cmd::bench::run(c),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
