@@ -2,7 +2,48 @@
 //!
 //! Learners (PPO first), networks, flat-gradient plumbing, checkpoints and
 //! adapters on candle.
+//!
+//! * [`ppo`]: PPO with SB3/CleanRL/thesis presets and the stepwise API
+//!   (`collect` → `update(hook)`) that the thesis's methods build on;
+//! * [`hook`]: how an adapter sees and rewrites each minibatch's flat
+//!   gradient, or adds a loss term;
+//! * [`layout`]: parameters and gradients as one flat vector of named
+//!   tensors; per-layer norms and DARL's `d_c`;
+//! * [`policy`]: MLP actor (categorical / diagonal Gaussian) and critic;
+//! * [`rollout`]: rollout buffer and GAE(λ);
+//! * [`adam`], [`init`]: optimizer and orthogonal initialisation;
+//! * [`checkpoint`]: safetensors weights + optimizer + RNG + config;
+//! * [`trainer`]: a whole training run with its run folder (`nsrl train`).
 #![warn(missing_docs)]
 
+pub mod adam;
 pub mod adapters;
+pub mod checkpoint;
 pub mod conv;
+pub mod error;
+pub mod hook;
+pub mod init;
+pub mod layout;
+pub mod policy;
+pub mod ppo;
+pub mod rollout;
+pub mod trainer;
+
+pub use error::{AgentError, Result};
+pub use hook::{NoHook, UpdateHook};
+pub use ppo::{Ppo, PpoConfig, UpdateStats};
+
+/// Makes candle's CPU kernels use one thread (sets `RAYON_NUM_THREADS=1`
+/// unless the user set it), so a learner's speed and numbers do not depend
+/// on the machine's core count. Call once at program start, before any
+/// other thread exists (the `nsrl` binary and the tests do).
+///
+/// candle reads `RAYON_NUM_THREADS` on every matmul to choose gemm's
+/// parallelism; there is no per-call API, hence the environment variable.
+pub fn single_threaded() {
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // SAFETY-relevant note: setting the environment is only sound while
+        // no other thread reads it; callers do this first thing in `main`.
+        std::env::set_var("RAYON_NUM_THREADS", "1");
+    }
+}

@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::schedule::Schedule;
 use crate::space::Space;
 
 /// An action: an integer for `Discrete`, floats for `Box`, integers for
@@ -174,6 +175,27 @@ pub trait Env: Send {
     fn stage(&self) -> usize {
         0
     }
+    /// The hidden schedule, when the environment has one (ground truth for
+    /// the runner's log and the evaluator; learners must not read it).
+    fn schedule(&self) -> Option<&Schedule> {
+        None
+    }
+    /// The change points of the hidden schedule, in its unit (empty when the
+    /// environment is stationary).
+    fn change_points(&self) -> Vec<u64> {
+        self.schedule()
+            .map(|s| s.change_points.clone())
+            .unwrap_or_default()
+    }
+    /// How many episodes have been started (calls to `reset`), when a
+    /// schedule wrapper counts them; `None` otherwise.
+    fn episodes_started(&self) -> Option<u64> {
+        None
+    }
+    /// The time limit applied by a `TimeLimit` wrapper, if any.
+    fn max_episode_steps(&self) -> Option<u64> {
+        None
+    }
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
@@ -203,5 +225,17 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn stage(&self) -> usize {
         (**self).stage()
+    }
+    fn schedule(&self) -> Option<&Schedule> {
+        (**self).schedule()
+    }
+    fn change_points(&self) -> Vec<u64> {
+        (**self).change_points()
+    }
+    fn episodes_started(&self) -> Option<u64> {
+        (**self).episodes_started()
+    }
+    fn max_episode_steps(&self) -> Option<u64> {
+        (**self).max_episode_steps()
     }
 }

@@ -11,9 +11,19 @@
 //! space's shape (images: `H × W × C`, values as stored by the environment).
 #![warn(missing_docs)]
 
+pub mod checker;
+pub mod classic;
 pub mod env;
 pub mod gym;
+pub mod params;
+pub mod registry;
+pub mod schedule;
 pub mod space;
+pub mod vector;
+pub mod wrappers;
 
 pub use env::{Action, Env, EnvError, HiddenParam, Info, Step};
+pub use registry::{make, make_with, EnvInfo, EnvOverrides};
+pub use schedule::{Schedule, ScheduledEnv, Stage, Unit};
 pub use space::Space;
+pub use vector::{EpisodeEnd, SyncVectorEnv, VecStep, VectorEnv};

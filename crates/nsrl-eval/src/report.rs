@@ -1,1 +1,587 @@
-//! Report plots (reward curves with bands, detection markers) and tables.
+//! Experiment reports: PNG plots drawn with plotters and a markdown page.
+//!
+//! [`write_report`] takes everything already computed (per-seed returns and
+//! detections, scores, the thesis's numbers) in a [`ReportInput`] and writes,
+//! into one folder:
+//!
+//! * `rewards.png`: per method, the mean episode return over seeds (smoothed
+//!   by a trailing moving average) with its 95 % band (Student-t over seeds),
+//!   the true change points as dashed vertical lines (like thesis Fig. 3.5);
+//! * `detections.png`: one lane per method and seed, a mark at each detected
+//!   change, true change points and their tolerance windows shaded (like
+//!   Fig. 3.8);
+//! * `report.md`: the F1 table with the thesis's value beside ours
+//!   (Tables 3.3/3.4), detected points per seed (Table 3.5), precision,
+//!   recall, false alarms, delay, cumulative reward and mean return after the
+//!   first change, and the images.
+//!
+//! Nothing here reads run folders or scores detections: the runner does that
+//! and hands the numbers over, so the report can be rebuilt from a
+//! `summary.json` alone.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+/// Errors while writing a report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// Writing a file failed.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Drawing a plot failed.
+    #[error("drawing {path}: {message}")]
+    Plot {
+        /// The image file.
+        path: String,
+        /// The plotting library's message.
+        message: String,
+    },
+    /// The input is unusable (no methods, no episodes).
+    #[error("report input: {0}")]
+    Input(String),
+}
+
+/// One method's results over seeds.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MethodReport {
+    /// Method name (e.g. `darl`).
+    pub name: String,
+    /// Seeds, in the order of `returns` and `detections`.
+    pub seeds: Vec<u64>,
+    /// Per seed, the return of every episode.
+    pub returns: Vec<Vec<f64>>,
+    /// Per seed, the episodes at which a change was declared.
+    pub detections: Vec<Vec<u64>>,
+    /// Per seed F1 (NaN where undefined; e.g. `ppo` detects nothing).
+    pub f1_per_seed: Vec<f64>,
+    /// Mean F1 over seeds (NaN seeds skipped; NaN if all are).
+    pub f1_mean: f64,
+    /// Precision pooled over seeds.
+    pub precision: f64,
+    /// Recall pooled over seeds.
+    pub recall: f64,
+    /// Mean false alarms per run.
+    pub false_alarms_mean: f64,
+    /// Mean delay of the true positives, in episodes (NaN if none).
+    pub delay_mean: f64,
+    /// Mean cumulative reward over seeds.
+    pub cumulative_reward_mean: f64,
+    /// Half-width of its 95 % interval.
+    pub cumulative_reward_ci95: f64,
+    /// Mean (over seeds) of the mean return after the first true change.
+    pub mean_return_after_first_change: f64,
+    /// Whether the method ran in oracle mode (true change points given).
+    pub oracle: bool,
+    /// The thesis's F1 for this method on this experiment, if it reports one.
+    pub thesis_f1: Option<f64>,
+    /// The thesis's detected points, if it reports them (e.g. `{508, 1021}`).
+    pub thesis_detected: Option<String>,
+}
+
+/// Everything a report shows.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ReportInput {
+    /// Experiment title (preset or file name).
+    pub title: String,
+    /// Environment id.
+    pub env: String,
+    /// Episodes per run.
+    pub episodes: u64,
+    /// True change points, in episodes.
+    pub change_points: Vec<u64>,
+    /// Matching tolerance in episodes.
+    pub tolerance: u64,
+    /// Per method.
+    pub methods: Vec<MethodReport>,
+    /// Wall time of the experiment, seconds.
+    pub wall_s: f64,
+    /// Free-form lines shown under the tables (budget, choices, caveats).
+    pub notes: Vec<String>,
+}
+
+/// Mean and 95 % half-width (Student-t, n − 1 degrees of freedom) of a
+/// sample; the half-width is 0 for fewer than two values, and both are NaN
+/// for none.
+pub fn mean_ci95(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = xs.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return (mean, 0.0);
+    }
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64)
+        .map(|d| d.inverse_cdf(0.975))
+        .unwrap_or(1.96);
+    (mean, t * (var / n as f64).sqrt())
+}
+
+/// Trailing moving average with window `w` (shorter at the start).
+fn smooth(xs: &[f64], w: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(xs.len());
+    let mut sum = 0.0;
+    for i in 0..xs.len() {
+        sum += xs[i];
+        if i >= w {
+            sum -= xs[i - w];
+        }
+        out.push(sum / (i + 1).min(w) as f64);
+    }
+    out
+}
+
+/// Writes `rewards.png`, `detections.png` and `report.md` into `dir` and
+/// returns the path of `report.md`.
+pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, ReportError> {
+    if input.methods.is_empty() {
+        return Err(ReportError::Input("no methods to report".into()));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let rewards = dir.join("rewards.png");
+    plot_rewards(&rewards, input)?;
+    let detections = dir.join("detections.png");
+    plot_detections(&detections, input)?;
+    let md = dir.join("report.md");
+    let text = markdown(input);
+    std::fs::write(&md, text).map_err(|e| io_err(&md, e))?;
+    Ok(md)
+}
+
+fn io_err(p: &Path, source: std::io::Error) -> ReportError {
+    ReportError::Io {
+        path: p.display().to_string(),
+        source,
+    }
+}
+
+fn plot_err<E: std::fmt::Display>(p: &Path) -> impl Fn(E) -> ReportError + '_ {
+    move |e| ReportError::Plot {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// A fixed palette, readable on white, one colour per method.
+fn colour(i: usize) -> RGBColor {
+    const P: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    P[i % P.len()]
+}
+
+/// Per-episode mean and band over seeds (truncated to the shortest seed).
+fn band(returns: &[Vec<f64>], w: usize) -> Vec<(f64, f64, f64)> {
+    let smoothed: Vec<Vec<f64>> = returns.iter().map(|r| smooth(r, w)).collect();
+    let len = smoothed.iter().map(|r| r.len()).min().unwrap_or(0);
+    (0..len)
+        .map(|t| {
+            let xs: Vec<f64> = smoothed.iter().map(|r| r[t]).collect();
+            let (m, h) = mean_ci95(&xs);
+            (m, m - h, m + h)
+        })
+        .collect()
+}
+
+fn plot_rewards(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
+    let e = plot_err(path);
+    let root = BitMapBackend::new(path, (1200, 650)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let w = ((input.episodes / 50).max(1) as usize).min(25);
+    let bands: Vec<Vec<(f64, f64, f64)>> =
+        input.methods.iter().map(|m| band(&m.returns, w)).collect();
+    let ymax = bands
+        .iter()
+        .flatten()
+        .map(|b| b.2)
+        .filter(|x| x.is_finite())
+        .fold(1.0_f64, f64::max)
+        * 1.05;
+    let ymin = bands
+        .iter()
+        .flatten()
+        .map(|b| b.1)
+        .filter(|x| x.is_finite())
+        .fold(0.0_f64, f64::min);
+    let xmax = input.episodes.max(1) as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: episode return (mean of {} seeds, {}-episode moving average, 95% band)",
+                input.title,
+                input
+                    .methods
+                    .iter()
+                    .map(|m| m.returns.len())
+                    .max()
+                    .unwrap_or(0),
+                w
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(0.0..xmax, ymin..ymax)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("episode")
+        .y_desc("return")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .label_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(&e)?;
+    for (i, (m, b)) in input.methods.iter().zip(&bands).enumerate() {
+        let c = colour(i);
+        if b.is_empty() {
+            continue;
+        }
+        let mut poly: Vec<(f64, f64)> = b
+            .iter()
+            .enumerate()
+            .map(|(t, v)| (t as f64, v.2.min(ymax)))
+            .collect();
+        poly.extend(
+            b.iter()
+                .enumerate()
+                .rev()
+                .map(|(t, v)| (t as f64, v.1.max(ymin))),
+        );
+        chart
+            .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.15).filled())))
+            .map_err(&e)?;
+        let label = if m.oracle {
+            format!("{} (oracle)", m.name)
+        } else {
+            m.name.clone()
+        };
+        chart
+            .draw_series(LineSeries::new(
+                b.iter().enumerate().map(|(t, v)| (t as f64, v.0)),
+                c.stroke_width(2),
+            ))
+            .map_err(&e)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    for &cp in &input.change_points {
+        dashed_vline(&mut chart, cp as f64, ymin, ymax).map_err(&e)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(&e)?;
+    root.present().map_err(&e)?;
+    Ok(())
+}
+
+fn dashed_vline<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    x: f64,
+    y0: f64,
+    y1: f64,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let n = 40;
+    let step = (y1 - y0) / n as f64;
+    chart.draw_series((0..n).step_by(2).map(|k| {
+        let a = y0 + k as f64 * step;
+        PathElement::new(vec![(x, a), (x, a + step)], BLACK.stroke_width(2))
+    }))?;
+    Ok(())
+}
+
+fn plot_detections(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
+    let e = plot_err(path);
+    let lanes: usize = input
+        .methods
+        .iter()
+        .map(|m| m.detections.len().max(1))
+        .sum();
+    let height = (120 + 22 * lanes as u32).clamp(300, 1400);
+    let root = BitMapBackend::new(path, (1200, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let xmax = input.episodes.max(1) as f64;
+    let ylanes = lanes as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: detected changes per method and seed (shaded: true change + {}-episode tolerance)",
+                input.title, input.tolerance
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(190)
+        .build_cartesian_2d(0.0..xmax, 0.0..ylanes)
+        .map_err(&e)?;
+    // Lane labels: method name at its first seed's lane.
+    let mut labels: Vec<(f64, String)> = Vec::new();
+    let mut lane = 0usize;
+    for m in &input.methods {
+        let n = m.detections.len().max(1);
+        for s in 0..n {
+            let seed = m.seeds.get(s).copied().unwrap_or(s as u64);
+            labels.push((ylanes - lane as f64 - 0.5, format!("{} s{}", m.name, seed)));
+            lane += 1;
+        }
+    }
+    let labels_c = labels.clone();
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(lanes * 2 + 1)
+        .y_label_formatter(&move |y| {
+            labels_c
+                .iter()
+                .find(|(c, _)| (c - y).abs() < 0.26)
+                .map(|(_, s)| s.clone())
+                .unwrap_or_default()
+        })
+        .x_desc("episode")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(&e)?;
+    for &cp in &input.change_points {
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(cp as f64, 0.0), ((cp + input.tolerance) as f64, ylanes)],
+                RGBColor(120, 200, 120).mix(0.35).filled(),
+            )))
+            .map_err(&e)?;
+        dashed_vline(&mut chart, cp as f64, 0.0, ylanes).map_err(&e)?;
+    }
+    let mut lane = 0usize;
+    for (i, m) in input.methods.iter().enumerate() {
+        let c = colour(i);
+        let n = m.detections.len().max(1);
+        // Method separators.
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(0.0, ylanes - lane as f64), (xmax, ylanes - lane as f64)],
+                RGBColor(200, 200, 200),
+            )))
+            .map_err(&e)?;
+        for s in 0..n {
+            let y = ylanes - lane as f64 - 0.5;
+            if let Some(d) = m.detections.get(s) {
+                chart
+                    .draw_series(
+                        d.iter()
+                            .map(|&ep| TriangleMarker::new((ep as f64, y), 7, c.filled())),
+                    )
+                    .map_err(&e)?;
+            }
+            lane += 1;
+        }
+    }
+    root.present().map_err(&e)?;
+    Ok(())
+}
+
+fn fmt_num(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "–".into()
+    }
+}
+
+/// The markdown page (also used by the CLI to print the F1 table).
+pub fn markdown(input: &ReportInput) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# {}\n", input.title);
+    let _ = writeln!(
+        s,
+        "Environment `{}`, {} episodes per run, true change points {:?}, detection tolerance {} episodes (a detection in [c, c + {}] of an unmatched true change c is a hit). Wall time {:.0} s.\n",
+        input.env,
+        input.episodes,
+        input.change_points,
+        input.tolerance,
+        input.tolerance,
+        input.wall_s
+    );
+    s.push_str("## Detection (thesis Tables 3.3, 3.4)\n\n");
+    s.push_str(&f1_table(input));
+    s.push_str("\n## Detected points (thesis Table 3.5)\n\n");
+    s.push_str("| method | thesis | ours, per seed |\n|---|---|---|\n");
+    for m in &input.methods {
+        let per: Vec<String> = m
+            .seeds
+            .iter()
+            .zip(&m.detections)
+            .map(|(seed, d)| format!("s{seed}: {d:?}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} |",
+            m.name,
+            m.thesis_detected.clone().unwrap_or_else(|| "–".into()),
+            per.join("; ")
+        );
+    }
+    s.push_str("\n## Reward\n\n");
+    s.push_str(
+        "| method | cumulative reward (mean ± 95 %) | mean return after the first change |\n|---|---|---|\n",
+    );
+    for m in &input.methods {
+        let _ = writeln!(
+            s,
+            "| {} | {} ± {} | {} |",
+            m.name,
+            fmt_num(m.cumulative_reward_mean, 0),
+            fmt_num(m.cumulative_reward_ci95, 0),
+            fmt_num(m.mean_return_after_first_change, 1)
+        );
+    }
+    s.push_str("\n![episode return](rewards.png)\n\n![detections](detections.png)\n");
+    if !input.notes.is_empty() {
+        s.push_str("\n## Notes\n\n");
+        for n in &input.notes {
+            let _ = writeln!(s, "* {n}");
+        }
+    }
+    s
+}
+
+/// The F1 table alone (markdown), ours beside the thesis's.
+pub fn f1_table(input: &ReportInput) -> String {
+    let mut s = String::from(
+        "| method | F1 (ours, mean) | F1 thesis | F1 per seed | precision | recall | false alarms / run | mean delay (episodes) |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for m in &input.methods {
+        let per: Vec<String> = m.f1_per_seed.iter().map(|x| fmt_num(*x, 2)).collect();
+        let name = if m.oracle {
+            format!("{} (oracle)", m.name)
+        } else {
+            m.name.clone()
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            name,
+            fmt_num(m.f1_mean, 2),
+            m.thesis_f1.map_or("–".into(), |x| fmt_num(x, 2)),
+            per.join(", "),
+            fmt_num(m.precision, 2),
+            fmt_num(m.recall, 2),
+            fmt_num(m.false_alarms_mean, 1),
+            fmt_num(m.delay_mean, 1)
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ci95_matches_scipy() {
+        // scipy.stats.t.ppf(0.975, 4) = 2.7764451051977987; sample
+        // [1, 2, 3, 4, 5]: sd 1.5811, half-width 2.776 · 1.5811 / √5 = 1.9632.
+        let (m, h) = mean_ci95(&[1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert!((m - 3.0).abs() < 1e-12);
+        assert!((h - 1.963_243_6).abs() < 1e-6, "{h}");
+        assert_eq!(mean_ci95(&[2.0]), (2.0, 0.0));
+    }
+
+    #[test]
+    fn smoothing_is_a_trailing_mean() {
+        assert_eq!(smooth(&[2.0, 4.0, 6.0, 8.0], 2), vec![2.0, 3.0, 5.0, 7.0]);
+    }
+
+    fn sample() -> ReportInput {
+        let returns: Vec<Vec<f64>> = (0..3)
+            .map(|s| {
+                (0..300)
+                    .map(|t| if t < 150 { t as f64 + s as f64 } else { 40.0 })
+                    .collect()
+            })
+            .collect();
+        let m = |name: &str, f1: f64| MethodReport {
+            name: name.into(),
+            seeds: vec![0, 1, 2],
+            returns: returns.clone(),
+            detections: vec![vec![151], vec![152, 200], vec![]],
+            f1_per_seed: vec![1.0, 0.67, f64::NAN],
+            f1_mean: f1,
+            precision: 0.67,
+            recall: 0.67,
+            false_alarms_mean: 0.33,
+            delay_mean: 1.5,
+            cumulative_reward_mean: 20000.0,
+            cumulative_reward_ci95: 10.0,
+            mean_return_after_first_change: 40.0,
+            oracle: false,
+            thesis_f1: Some(1.0),
+            thesis_detected: Some("{508, 1021}".into()),
+        };
+        ReportInput {
+            title: "test".into(),
+            env: "cartpole-ns".into(),
+            episodes: 300,
+            change_points: vec![150],
+            tolerance: 25,
+            methods: vec![m("darl", 0.83), m("ppo", f64::NAN)],
+            wall_s: 1.0,
+            notes: vec!["a note".into()],
+        }
+    }
+
+    #[test]
+    fn writes_plots_and_markdown() {
+        let dir = std::env::temp_dir().join(format!("nsrl-report-test-{}", std::process::id()));
+        let md = write_report(&dir, &sample()).unwrap();
+        let text = std::fs::read_to_string(&md).unwrap();
+        assert!(
+            text.contains("| darl | 0.83 | 1.00 | 1.00, 0.67, – |"),
+            "{text}"
+        );
+        assert!(text.contains("{508, 1021}"));
+        assert!(text.contains("s1: [152, 200]"));
+        for f in ["rewards.png", "detections.png"] {
+            let len = std::fs::metadata(dir.join(f)).unwrap().len();
+            assert!(len > 5_000, "{f} is {len} bytes");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn empty_input_is_an_error() {
+        let mut i = sample();
+        i.methods.clear();
+        assert!(write_report(Path::new("/nonexistent"), &i).is_err());
+    }
+}

@@ -1,0 +1,199 @@
+//! Checkpoints: one safetensors file holding the weights, Adam's moments,
+//! any caller tensors, and (in the header's metadata, as JSON) the resolved
+//! config, the spaces, the RNG state, Adam's step count and the learner's
+//! counters and current observations. Loading it gives a learner that
+//! continues bit for bit as the saved one would have.
+//!
+//! Tensor names: `params.<layout name>`, `adam.m.<name>`, `adam.v.<name>`,
+//! `extra.<caller name>`. Metadata keys: `nsrl.ppo` (learner state) and
+//! `nsrl.extra` (caller JSON). Files are written to `<path>.tmp` and renamed,
+//! so a crash never leaves a half-written checkpoint.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use safetensors::tensor::{Dtype, TensorView};
+use serde::{Deserialize, Serialize};
+
+use crate::adam::Adam;
+use crate::error::{AgentError, Result};
+use crate::ppo::{LrHorizon, Ppo, PpoConfig};
+use nsrl_envs::Space;
+
+/// Format version written into every checkpoint.
+pub const FORMAT: u32 = 1;
+
+/// A caller's tensor stored beside the learner: `(name, shape, values)`.
+pub type ExtraTensor = (String, Vec<usize>, Vec<f32>);
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PpoState {
+    format: u32,
+    config: PpoConfig,
+    obs_space: Space,
+    act_space: Space,
+    seed: u64,
+    reinits: u64,
+    rng_seed: Vec<u8>,
+    rng_stream: u64,
+    rng_word_pos: String,
+    adam_t: u64,
+    adam_beta1: f64,
+    adam_beta2: f64,
+    adam_eps: f64,
+    horizon: Option<LrHorizon>,
+    obs: Option<Vec<f32>>,
+    record_states: bool,
+    ep_states: Vec<Vec<f32>>,
+    env_steps: u64,
+    episodes: u64,
+    updates: u64,
+    opt_steps: u64,
+}
+
+fn bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+fn floats(b: &[u8]) -> Vec<f32> {
+    b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
+fn ck<E: std::fmt::Display>(e: E) -> AgentError {
+    AgentError::Checkpoint(e.to_string())
+}
+
+impl Ppo {
+    /// Saves the learner (and the caller's `extra` JSON and tensors) to
+    /// `path` atomically.
+    pub fn save(&self, path: &Path, extra: &serde_json::Value, tensors: &[ExtraTensor]) -> Result<()> {
+        let state = PpoState {
+            format: FORMAT,
+            config: self.cfg.clone(),
+            obs_space: self.obs_space.clone(),
+            act_space: self.act_space.clone(),
+            seed: self.seed,
+            reinits: self.reinits,
+            rng_seed: self.rng.get_seed().to_vec(),
+            rng_stream: self.rng.get_stream(),
+            rng_word_pos: self.rng.get_word_pos().to_string(),
+            adam_t: self.adam.t,
+            adam_beta1: self.adam.beta1,
+            adam_beta2: self.adam.beta2,
+            adam_eps: self.adam.eps,
+            horizon: self.horizon,
+            obs: self.obs.clone(),
+            record_states: self.record_states,
+            ep_states: self.ep_states.clone(),
+            env_steps: self.env_steps,
+            episodes: self.episodes,
+            updates: self.updates,
+            opt_steps: self.opt_steps,
+        };
+        let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+        for e in &self.layout().entries {
+            named.push((format!("params.{}", e.name), e.shape.clone(), bytes(e.slice(&self.theta))));
+            named.push((format!("adam.m.{}", e.name), e.shape.clone(), bytes(e.slice(&self.adam.m))));
+            named.push((format!("adam.v.{}", e.name), e.shape.clone(), bytes(e.slice(&self.adam.v))));
+        }
+        for (name, shape, v) in tensors {
+            if shape.iter().product::<usize>() != v.len() {
+                return Err(AgentError::Length {
+                    what: format!("extra tensor {name}"),
+                    expected: shape.iter().product(),
+                    got: v.len(),
+                });
+            }
+            named.push((format!("extra.{name}"), shape.clone(), bytes(v)));
+        }
+        let views = named
+            .iter()
+            .map(|(n, s, b)| Ok((n.clone(), TensorView::new(Dtype::F32, s.clone(), b).map_err(ck)?)))
+            .collect::<Result<Vec<_>>>()?;
+        let mut meta = HashMap::new();
+        meta.insert("nsrl.ppo".to_string(), serde_json::to_string(&state).map_err(ck)?);
+        meta.insert("nsrl.extra".to_string(), extra.to_string());
+        let tmp = path.with_extension("tmp");
+        safetensors::serialize_to_file(views, Some(meta), &tmp).map_err(ck)?;
+        std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))?;
+        Ok(())
+    }
+
+    /// Loads a learner saved by [`Ppo::save`]; returns it with the caller's
+    /// JSON and tensors.
+    pub fn load(path: &Path) -> Result<(Ppo, serde_json::Value, Vec<ExtraTensor>)> {
+        let buf = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
+        let st = safetensors::SafeTensors::deserialize(&buf).map_err(ck)?;
+        let (_, md) = safetensors::SafeTensors::read_metadata(&buf).map_err(ck)?;
+        let meta = md.metadata().clone().unwrap_or_default();
+        let state: PpoState = serde_json::from_str(
+            meta.get("nsrl.ppo")
+                .ok_or_else(|| ck(format!("{} has no nsrl.ppo metadata", path.display())))?,
+        )
+        .map_err(ck)?;
+        if state.format != FORMAT {
+            return Err(ck(format!("format {} (this build reads {FORMAT})", state.format)));
+        }
+        let extra: serde_json::Value = match meta.get("nsrl.extra") {
+            Some(s) => serde_json::from_str(s).map_err(ck)?,
+            None => serde_json::Value::Null,
+        };
+        let mut ppo = Ppo::new(state.config, &state.obs_space, &state.act_space, state.seed)?;
+        let layout = ppo.layout().clone();
+        let mut adam = Adam::new(layout.len(), state.adam_eps);
+        adam.t = state.adam_t;
+        adam.beta1 = state.adam_beta1;
+        adam.beta2 = state.adam_beta2;
+        for e in &layout.entries {
+            for (prefix, dst) in [
+                ("params.", &mut ppo.theta),
+                ("adam.m.", &mut adam.m),
+                ("adam.v.", &mut adam.v),
+            ] {
+                let name = format!("{prefix}{}", e.name);
+                let t = st.tensor(&name).map_err(|_| ck(format!("tensor {name} missing")))?;
+                if t.shape() != e.shape.as_slice() || t.dtype() != Dtype::F32 {
+                    return Err(ck(format!("tensor {name} has shape {:?}, expected {:?}", t.shape(), e.shape)));
+                }
+                e.slice_mut(dst).copy_from_slice(&floats(t.data()));
+            }
+        }
+        ppo.adam = adam;
+        let seed: [u8; 32] = state
+            .rng_seed
+            .as_slice()
+            .try_into()
+            .map_err(|_| ck("rng_seed must have 32 bytes"))?;
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(state.rng_stream);
+        rng.set_word_pos(state.rng_word_pos.parse::<u128>().map_err(ck)?);
+        ppo.rng = rng;
+        ppo.reinits = state.reinits;
+        ppo.horizon = state.horizon;
+        ppo.obs = state.obs;
+        ppo.record_states = state.record_states;
+        ppo.ep_states = state.ep_states;
+        ppo.env_steps = state.env_steps;
+        ppo.episodes = state.episodes;
+        ppo.updates = state.updates;
+        ppo.opt_steps = state.opt_steps;
+        let mut tensors = Vec::new();
+        let mut names: Vec<String> = st
+            .names()
+            .into_iter()
+            .filter(|n| n.starts_with("extra."))
+            .map(|s| s.to_string())
+            .collect();
+        names.sort();
+        for n in names {
+            let t = st.tensor(&n).map_err(ck)?;
+            tensors.push((n["extra.".len()..].to_string(), t.shape().to_vec(), floats(t.data())));
+        }
+        Ok((ppo, extra, tensors))
+    }
+}

@@ -1,1 +1,0 @@
-//! Fast convolutions for CPU (im2col + matmul with an explicit backward).

@@ -1,0 +1,199 @@
+//! `Conv2d` and `ConvTranspose2d` layers (weights from a `VarBuilder`, like
+//! `candle_nn`'s, with the same parameter names `weight` and `bias`) running
+//! on nsrl's convolution op, or on candle's own for comparison.
+
+use candle_core::{Module, Result, Tensor};
+use candle_nn::{Init, VarBuilder};
+
+/// Which convolution implementation a layer runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ConvImpl {
+    /// nsrl's im2col op on CPU, candle's kernels on other devices.
+    #[default]
+    Auto,
+    /// candle's own `conv2d` / `conv_transpose2d` everywhere (the baseline of
+    /// `nsrl bench conv`).
+    Candle,
+}
+
+/// Hyper-parameters of a [`Conv2d`] layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Conv2dConfig {
+    /// Stride (both directions), at least 1.
+    pub stride: usize,
+    /// Zero padding on every side.
+    pub padding: usize,
+    /// Whether the layer has a bias.
+    pub bias: bool,
+}
+
+impl Default for Conv2dConfig {
+    fn default() -> Self {
+        Self { stride: 1, padding: 0, bias: true }
+    }
+}
+
+/// Hyper-parameters of a [`ConvTranspose2d`] layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConvTranspose2dConfig {
+    /// Stride (both directions), at least 1.
+    pub stride: usize,
+    /// Implicit zero padding removed from every side of the output.
+    pub padding: usize,
+    /// Extra rows/columns added to one side of the output (below `stride`).
+    pub output_padding: usize,
+    /// Whether the layer has a bias.
+    pub bias: bool,
+}
+
+impl Default for ConvTranspose2dConfig {
+    fn default() -> Self {
+        Self { stride: 1, padding: 0, output_padding: 0, bias: true }
+    }
+}
+
+/// PyTorch's default initialisation for conv layers: weights and bias uniform
+/// in ±1/√fan_in (kaiming-uniform with a = √5 reduces to this bound).
+fn torch_uniform(fan_in: usize) -> Init {
+    let bound = 1.0 / (fan_in.max(1) as f64).sqrt();
+    Init::Uniform { lo: -bound, up: bound }
+}
+
+/// A 2-D convolution layer: weight `(out, in, k, k)`, optional bias `(out)`.
+#[derive(Clone, Debug)]
+pub struct Conv2d {
+    weight: Tensor,
+    bias: Option<Tensor>,
+    cfg: Conv2dConfig,
+    imp: ConvImpl,
+}
+
+impl Conv2d {
+    /// Creates the layer's variables `weight` and `bias` under `vb`, initialised
+    /// like PyTorch's `nn.Conv2d` (uniform ±1/√(in·k·k)).
+    pub fn new(
+        vb: VarBuilder,
+        in_channels: usize,
+        out_channels: usize,
+        kernel: usize,
+        cfg: Conv2dConfig,
+    ) -> Result<Self> {
+        if cfg.stride == 0 {
+            candle_core::bail!("Conv2d: stride must be at least 1, got 0");
+        }
+        let init = torch_uniform(in_channels * kernel * kernel);
+        let weight = vb.get_with_hints((out_channels, in_channels, kernel, kernel), "weight", init)?;
+        let bias = if cfg.bias { Some(vb.get_with_hints(out_channels, "bias", init)?) } else { None };
+        Ok(Self::from_parts(weight, bias, cfg))
+    }
+
+    /// Wraps existing tensors (weight `(out, in, kh, kw)`, bias `(out)`).
+    pub fn from_parts(weight: Tensor, bias: Option<Tensor>, cfg: Conv2dConfig) -> Self {
+        Self { weight, bias, cfg, imp: ConvImpl::Auto }
+    }
+
+    /// The same layer running on the given implementation.
+    pub fn with_impl(mut self, imp: ConvImpl) -> Self {
+        self.imp = imp;
+        self
+    }
+
+    /// The weight tensor `(out, in, kh, kw)`.
+    pub fn weight(&self) -> &Tensor {
+        &self.weight
+    }
+
+    /// The bias tensor `(out)`, if any.
+    pub fn bias(&self) -> Option<&Tensor> {
+        self.bias.as_ref()
+    }
+}
+
+impl Module for Conv2d {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let Conv2dConfig { stride, padding, .. } = self.cfg;
+        match self.imp {
+            ConvImpl::Auto => super::conv2d(x, &self.weight, self.bias.as_ref(), stride, padding),
+            ConvImpl::Candle => {
+                let y = x.conv2d(&self.weight, padding, stride, 1, 1)?;
+                super::add_bias(y, self.bias.as_ref(), self.weight.dim(0)?)
+            }
+        }
+    }
+}
+
+/// A 2-D transposed convolution layer: weight `(in, out, k, k)` (PyTorch's
+/// layout), optional bias `(out)`.
+#[derive(Clone, Debug)]
+pub struct ConvTranspose2d {
+    weight: Tensor,
+    bias: Option<Tensor>,
+    cfg: ConvTranspose2dConfig,
+    imp: ConvImpl,
+}
+
+impl ConvTranspose2d {
+    /// Creates the layer's variables `weight` and `bias` under `vb`, initialised
+    /// like PyTorch's `nn.ConvTranspose2d` (uniform ±1/√(out·k·k), PyTorch's
+    /// fan-in for this weight layout).
+    pub fn new(
+        vb: VarBuilder,
+        in_channels: usize,
+        out_channels: usize,
+        kernel: usize,
+        cfg: ConvTranspose2dConfig,
+    ) -> Result<Self> {
+        if cfg.stride == 0 || cfg.output_padding >= cfg.stride {
+            candle_core::bail!(
+                "ConvTranspose2d: need stride >= 1 and output_padding < stride, got stride {} output_padding {}",
+                cfg.stride,
+                cfg.output_padding
+            );
+        }
+        let init = torch_uniform(out_channels * kernel * kernel);
+        let weight = vb.get_with_hints((in_channels, out_channels, kernel, kernel), "weight", init)?;
+        let bias = if cfg.bias { Some(vb.get_with_hints(out_channels, "bias", init)?) } else { None };
+        Ok(Self::from_parts(weight, bias, cfg))
+    }
+
+    /// Wraps existing tensors (weight `(in, out, kh, kw)`, bias `(out)`).
+    pub fn from_parts(weight: Tensor, bias: Option<Tensor>, cfg: ConvTranspose2dConfig) -> Self {
+        Self { weight, bias, cfg, imp: ConvImpl::Auto }
+    }
+
+    /// The same layer running on the given implementation.
+    pub fn with_impl(mut self, imp: ConvImpl) -> Self {
+        self.imp = imp;
+        self
+    }
+
+    /// The weight tensor `(in, out, kh, kw)`.
+    pub fn weight(&self) -> &Tensor {
+        &self.weight
+    }
+
+    /// The bias tensor `(out)`, if any.
+    pub fn bias(&self) -> Option<&Tensor> {
+        self.bias.as_ref()
+    }
+}
+
+impl Module for ConvTranspose2d {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let ConvTranspose2dConfig { stride, padding, output_padding, .. } = self.cfg;
+        match self.imp {
+            ConvImpl::Auto => super::conv_transpose2d(
+                x,
+                &self.weight,
+                self.bias.as_ref(),
+                stride,
+                padding,
+                output_padding,
+            ),
+            ConvImpl::Candle => {
+                let y = x.conv_transpose2d(&self.weight, padding, output_padding, stride, 1)?;
+                super::add_bias(y, self.bias.as_ref(), self.weight.dim(1)?)
+            }
+        }
+    }
+}

@@ -1,0 +1,158 @@
+//! Fast, correct 2-D convolutions for CPU training, and the image encoders
+//! and decoder of the thesis built from them.
+//!
+//! # Why nsrl carries its own convolution
+//!
+//! candle 0.11.1 (the newest release on crates.io when this was written)
+//! has two problems for pixel-based RL on CPU:
+//!
+//! * **Speed.** Its CPU backward pass runs the input gradient through a
+//!   direct (non-im2col) `conv_transpose2d` kernel and the weight gradient as a
+//!   convolution whose "kernel" is the whole output gradient. The thesis's
+//!   4-layer encoder (3×3, 16 maps, stride 2, input 1×64×80, batch 64) took
+//!   about 171 ms per forward + backward + Adam step with one thread, against
+//!   20 ms for PyTorch.
+//! * **Strided shapes.** Its `Conv2D` backward (`backprop.rs`) derives the
+//!   `output_padding` of the input gradient from the *height* only and reuses
+//!   it for the width, so a stride-2 convolution whose height and width leave
+//!   different remainders (for example 6×7 with kernel 3 and padding 0) fails
+//!   with a shape mismatch or gives a wrongly sized gradient (candle issue
+//!   #1212 reports the same symptom).
+//!
+//! Here every product is an im2col + `gemm` (the same `gemm` crate candle
+//! uses): forward `y = W · im2col(x)`, input gradient
+//! `gx = col2im(Wᵀ · gy)`, weight gradient `gW = gy · im2col(x)ᵀ`. The three
+//! products form one candle [`CustomOp2`](candle_core::CustomOp2) whose
+//! backward is again one of the three (see `op.rs`), so shapes come from the
+//! forward geometry and cannot drift, whatever the input size, stride,
+//! padding, kernel or batch. The op is self-contained (it depends only on
+//! candle's public custom-op API and `gemm`), so it could be offered upstream
+//! as candle's CPU conv backward; the smaller upstream fix for the shape bug
+//! alone is to compute `output_padding` per dimension.
+//!
+//! On non-CPU devices [`conv2d`] and [`conv_transpose2d`] fall back to
+//! candle's own kernels (cuDNN / CUDA), which do not share these problems.
+//!
+//! # Example
+//!
+//! ```
+//! use candle_core::{DType, Device, Module, Tensor};
+//! use candle_nn::{VarBuilder, VarMap};
+//! use nsrl_agents::conv::ThesisEncoder;
+//!
+//! let map = VarMap::new();
+//! let vb = VarBuilder::from_varmap(&map, DType::F32, &Device::Cpu);
+//! let enc = ThesisEncoder::new(vb, (1, 64, 80), 32).unwrap();
+//! let x = Tensor::zeros((2, 1, 64, 80), DType::F32, &Device::Cpu).unwrap();
+//! assert_eq!(enc.forward(&x).unwrap().dims(), &[2, 32]);
+//! ```
+
+mod encoders;
+mod init;
+mod kernels;
+mod layers;
+mod op;
+
+pub use encoders::{PlanetDecoder, PlanetEncoder, ThesisEncoder};
+pub use init::seeded_var_builder;
+pub use layers::{Conv2d, Conv2dConfig, ConvImpl, ConvTranspose2d, ConvTranspose2dConfig};
+
+use candle_core::{bail, Result, Tensor};
+use kernels::Geom;
+use op::{ConvOp, Kind};
+
+/// Output size of a convolution along one axis (PyTorch's formula, dilation 1).
+fn conv_out(size: usize, k: usize, stride: usize, pad: usize) -> Option<usize> {
+    (size + 2 * pad).checked_sub(k).map(|d| d / stride + 1)
+}
+
+/// 2-D convolution `x (b, c, h, w)` ⋆ `w (o, c, kh, kw)` + `bias (o)`, with
+/// PyTorch's `conv2d` semantics (dilation 1, groups 1): the output is
+/// `(b, o, ⌊(h + 2p − kh)/s⌋ + 1, ⌊(w + 2p − kw)/s⌋ + 1)`.
+///
+/// On CPU (f32 or f64) this runs nsrl's im2col op with its exact backward; on
+/// other devices it calls candle's own `conv2d`.
+pub fn conv2d(
+    x: &Tensor,
+    w: &Tensor,
+    bias: Option<&Tensor>,
+    stride: usize,
+    padding: usize,
+) -> Result<Tensor> {
+    let (_, c, h, wd) = x.dims4()?;
+    let (o, c2, kh, kw) = w.dims4()?;
+    if c != c2 {
+        bail!("conv2d: input has {c} channels but the weight expects {c2}");
+    }
+    if stride == 0 {
+        bail!("conv2d: stride must be at least 1, got 0");
+    }
+    let (Some(oh), Some(ow)) = (conv_out(h, kh, stride, padding), conv_out(wd, kw, stride, padding))
+    else {
+        bail!("conv2d: kernel {kh}×{kw} is larger than the padded input {h}×{wd} (padding {padding})");
+    };
+    let y = if x.device().is_cpu() {
+        let geom = Geom { c, h, w: wd, kh, kw, stride, pad: padding, oh, ow };
+        ConvOp { kind: Kind::Fwd, geom }.apply(x, w)?
+    } else {
+        x.conv2d(w, padding, stride, 1, 1)?
+    };
+    add_bias(y, bias, o)
+}
+
+/// 2-D transposed convolution `x (b, c_in, h, w)` with `w (c_in, c_out, kh,
+/// kw)` + `bias (c_out)`, with PyTorch's `conv_transpose2d` semantics
+/// (dilation 1, groups 1): the output is `(b, c_out, (h − 1)·s − 2p + kh + op,
+/// (w − 1)·s − 2p + kw + op)` where `op` is `output_padding` (`< stride`).
+///
+/// It is the adjoint of [`conv2d`] and runs on the same op on CPU; on other
+/// devices it calls candle's own `conv_transpose2d`.
+pub fn conv_transpose2d(
+    x: &Tensor,
+    w: &Tensor,
+    bias: Option<&Tensor>,
+    stride: usize,
+    padding: usize,
+    output_padding: usize,
+) -> Result<Tensor> {
+    let (_, c_in, h, wd) = x.dims4()?;
+    let (c_in2, c_out, kh, kw) = w.dims4()?;
+    if c_in != c_in2 {
+        bail!("conv_transpose2d: input has {c_in} channels but the weight expects {c_in2}");
+    }
+    if stride == 0 {
+        bail!("conv_transpose2d: stride must be at least 1, got 0");
+    }
+    if output_padding >= stride {
+        bail!("conv_transpose2d: output_padding must be below the stride {stride}, got {output_padding}");
+    }
+    let out = |n: usize, k: usize| ((n - 1) * stride + k + output_padding).checked_sub(2 * padding);
+    let (Some(oh), Some(ow)) = (out(h, kh), out(wd, kw)) else {
+        bail!("conv_transpose2d: padding {padding} leaves no output for input {h}×{wd}, kernel {kh}×{kw}");
+    };
+    if oh == 0 || ow == 0 || h == 0 || wd == 0 {
+        bail!("conv_transpose2d: empty input or output ({h}×{wd} → {oh}×{ow})");
+    }
+    let y = if x.device().is_cpu() {
+        // The transposed convolution is the input gradient of the convolution
+        // that maps the (c_out, oh, ow) output image onto the (h, w) grid.
+        let geom = Geom { c: c_out, h: oh, w: ow, kh, kw, stride, pad: padding, oh: h, ow: wd };
+        ConvOp { kind: Kind::BwdInput, geom }.apply(x, w)?
+    } else {
+        x.conv_transpose2d(w, padding, output_padding, stride, 1)?
+    };
+    add_bias(y, bias, c_out)
+}
+
+/// Adds a per-channel bias `(o)` to a `(b, o, h, w)` tensor.
+fn add_bias(y: Tensor, bias: Option<&Tensor>, o: usize) -> Result<Tensor> {
+    match bias {
+        None => Ok(y),
+        Some(b) => {
+            if b.dims() != [o] {
+                bail!("conv: bias must have shape [{o}], got {:?}", b.dims());
+            }
+            y.broadcast_add(&b.reshape((1, o, 1, 1))?)
+        }
+    }
+}

@@ -1,0 +1,91 @@
+//! Hooks into a PPO update: how adapters (DARL, GEM, EWC, …) reshape the
+//! gradient or add a loss term without re-implementing PPO.
+//!
+//! For every minibatch, [`crate::ppo::Ppo::update`] does, in order:
+//!
+//! 1. builds the PPO loss on the minibatch and calls
+//!    [`UpdateHook::extra_loss`] — a term returned there is added to the loss
+//!    before autodiff (FDA/BADA-style regularisers);
+//! 2. computes the flat gradient of the total loss (layout:
+//!    [`crate::layout::ParamLayout`]) and calls [`UpdateHook::on_gradient`]
+//!    with it, **mutable**: whatever vector the hook leaves there is used
+//!    (DARL/GEM projections, EWC penalties added as gradients). The hook can
+//!    read the current parameters and evaluate the same loss's gradient with
+//!    any other parameter set on the current minibatch
+//!    ([`GradContext::loss_grad_with`], DARL's `g_k`);
+//! 3. clips the (possibly modified) gradient to `max_grad_norm` and takes
+//!    the Adam step.
+//!
+//! [`NoHook`] is plain PPO.
+
+use candle_core::{Tensor, Var};
+
+use crate::error::Result;
+use crate::layout::ParamLayout;
+use crate::policy::ActorCritic;
+use crate::ppo::{LossGrad, PpoLoss};
+use crate::rollout::Minibatch;
+
+/// What a hook sees of the current minibatch when the gradient is ready.
+pub struct GradContext<'a> {
+    /// The flat gradient of the loss (modify in place).
+    pub grad: &'a mut [f32],
+    /// The current parameters (flat, same layout).
+    pub params: &'a [f32],
+    /// The layout of `params` and `grad`.
+    pub layout: &'a ParamLayout,
+    /// The current minibatch.
+    pub minibatch: &'a Minibatch,
+    /// Epoch within this update (from 0).
+    pub epoch: usize,
+    /// Minibatch within this epoch (from 0).
+    pub index: usize,
+    /// Optimizer steps taken so far by the learner (before this one).
+    pub step: u64,
+    pub(crate) loss: &'a PpoLoss,
+}
+
+impl GradContext<'_> {
+    /// The PPO loss and its flat gradient evaluated with `params` (another
+    /// parameter set of the same layout, e.g. a stored old policy) on the
+    /// current minibatch. No hook terms are included.
+    pub fn loss_grad_with(&self, params: &[f32]) -> Result<LossGrad> {
+        self.loss.loss_and_grad(params, self.minibatch, None)
+    }
+}
+
+/// What a hook sees when it may add a loss term.
+pub struct LossContext<'a> {
+    /// The network (its forward functions build candle graphs).
+    pub net: &'a ActorCritic,
+    /// The candle variables of the current parameters (layout order); a term
+    /// built from them is differentiated with the PPO loss.
+    pub vars: &'a [Var],
+    /// The minibatch observations as a `[B, obs_dim]` tensor.
+    pub obs: &'a Tensor,
+    /// The current minibatch.
+    pub minibatch: &'a Minibatch,
+}
+
+/// Called during [`crate::ppo::Ppo::update`]; both methods default to doing
+/// nothing.
+pub trait UpdateHook {
+    /// A scalar term to add to this minibatch's loss (default: none).
+    fn extra_loss(&mut self, ctx: &LossContext<'_>) -> Result<Option<Tensor>> {
+        let _ = ctx;
+        Ok(None)
+    }
+
+    /// Inspects or rewrites the flat gradient before clipping and the
+    /// optimizer step (default: leaves it unchanged).
+    fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> Result<()> {
+        let _ = ctx;
+        Ok(())
+    }
+}
+
+/// The hook of plain PPO: changes nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoHook;
+
+impl UpdateHook for NoHook {}

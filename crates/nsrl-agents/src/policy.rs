@@ -1,0 +1,585 @@
+//! Actor–critic networks: an MLP actor with a categorical head (`Discrete`
+//! actions) or a diagonal Gaussian head (`Box` actions, state-independent
+//! `log_std` as in SB3/CleanRL), and a separate MLP critic.
+//!
+//! Parameters live in one flat vector described by a [`ParamLayout`]
+//! (see [`crate::layout`]). Two forward paths exist:
+//!
+//! * [`ActorCritic::evaluate`] builds the candle graph (for the loss and its
+//!   gradient by candle's autodiff);
+//! * [`ActorCritic::act`] / [`ActorCritic::value`] compute one observation
+//!   with plain `f32` loops, used while collecting rollouts. This fast path is
+//!   hand-written because candle's per-op overhead (≈ 4 µs per batch-1 forward
+//!   with 6 ops, DESIGN.md) would dominate the rollout; a test checks it
+//!   against the candle forward.
+//!
+//! Initialisation follows SB3/CleanRL: orthogonal weights with gain √2 for
+//! hidden layers, 0.01 for the policy output and 1 for the value output,
+//! zero biases, `log_std = log_std_init`.
+
+use candle_core::{DType, Device, Tensor, Var};
+use nsrl_envs::{Action, Space};
+use rand::Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AgentError, Result};
+use crate::init::orthogonal;
+use crate::layout::{NetPart, ParamKind, ParamLayout};
+
+/// Hidden-layer activation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    /// Hyperbolic tangent (SB3's and CleanRL's default for PPO).
+    Tanh,
+    /// Rectified linear unit.
+    Relu,
+}
+
+impl Activation {
+    fn apply_f32(self, x: f32) -> f32 {
+        match self {
+            Activation::Tanh => x.tanh(),
+            Activation::Relu => x.max(0.0),
+        }
+    }
+
+    fn apply(self, x: &Tensor) -> candle_core::Result<Tensor> {
+        match self {
+            Activation::Tanh => x.tanh(),
+            Activation::Relu => x.relu(),
+        }
+    }
+}
+
+/// Network shape and initialisation (the same hidden sizes for actor and
+/// critic; separate networks, as SB3's `MlpPolicy` and CleanRL's PPO).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetConfig {
+    /// Hidden layer widths, e.g. `[64, 64]`. Each in 1..=4096, at most 8 layers.
+    pub hidden_sizes: Vec<usize>,
+    /// Hidden-layer activation.
+    pub activation: Activation,
+    /// Orthogonal initialisation (otherwise PyTorch's default uniform
+    /// `U(−1/√in, 1/√in)` for weights and biases).
+    pub ortho_init: bool,
+    /// Initial log standard deviation of a Gaussian policy, in [−5, 2].
+    pub log_std_init: f32,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        NetConfig {
+            hidden_sizes: vec![64, 64],
+            activation: Activation::Tanh,
+            ortho_init: true,
+            log_std_init: 0.0,
+        }
+    }
+}
+
+impl NetConfig {
+    /// Checks every field; the error names the field (prefixed by `prefix`).
+    pub fn check(&self, prefix: &str) -> Result<()> {
+        if self.hidden_sizes.is_empty() || self.hidden_sizes.len() > 8 {
+            return Err(AgentError::config(
+                &format!("{prefix}hidden_sizes"),
+                format!("{:?}", self.hidden_sizes),
+                "1 to 8 layers",
+            ));
+        }
+        if let Some(w) = self.hidden_sizes.iter().find(|&&w| w == 0 || w > 4096) {
+            return Err(AgentError::config(
+                &format!("{prefix}hidden_sizes"),
+                w,
+                "widths in 1..=4096",
+            ));
+        }
+        if !(-5.0..=2.0).contains(&self.log_std_init) {
+            return Err(AgentError::config(
+                &format!("{prefix}log_std_init"),
+                self.log_std_init,
+                "[-5, 2]",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The action distribution a policy outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ActionKind {
+    /// Categorical over `n` actions; the env action is `start + index`.
+    Categorical {
+        /// Number of actions.
+        n: usize,
+        /// The env's smallest action.
+        start: i64,
+    },
+    /// Diagonal Gaussian; env actions are clipped to `[low, high]`.
+    Gaussian {
+        /// Action dimension.
+        dim: usize,
+        /// Lower bounds.
+        low: Vec<f32>,
+        /// Upper bounds.
+        high: Vec<f32>,
+    },
+}
+
+impl ActionKind {
+    /// From an action space (`Discrete` or `Box`).
+    pub fn from_space(space: &Space) -> Result<Self> {
+        match space {
+            Space::Discrete { n, start } if *n >= 1 => Ok(ActionKind::Categorical {
+                n: *n as usize,
+                start: *start,
+            }),
+            Space::Box { low, high, .. } if !low.is_empty() => Ok(ActionKind::Gaussian {
+                dim: low.len(),
+                low: low.clone(),
+                high: high.clone(),
+            }),
+            other => Err(AgentError::UnsupportedSpace(format!(
+                "action space {}; allowed: Discrete(n >= 1) or a non-empty Box",
+                other.describe()
+            ))),
+        }
+    }
+
+    /// Number of floats one stored action occupies (1 for a categorical).
+    pub fn stored_dim(&self) -> usize {
+        match self {
+            ActionKind::Categorical { .. } => 1,
+            ActionKind::Gaussian { dim, .. } => *dim,
+        }
+    }
+
+    /// Width of the actor's output layer.
+    pub fn output_dim(&self) -> usize {
+        match self {
+            ActionKind::Categorical { n, .. } => *n,
+            ActionKind::Gaussian { dim, .. } => *dim,
+        }
+    }
+
+    /// The env action for a stored action (index for a categorical, clipped
+    /// to the bounds for a Gaussian).
+    pub fn to_env_action(&self, stored: &[f32]) -> Action {
+        match self {
+            ActionKind::Categorical { start, .. } => Action::Discrete(start + stored[0] as i64),
+            ActionKind::Gaussian { low, high, .. } => Action::Continuous(
+                stored
+                    .iter()
+                    .zip(low.iter().zip(high))
+                    .map(|(&a, (&l, &h))| a.clamp(l, h))
+                    .collect(),
+            ),
+        }
+    }
+}
+
+/// The candle graph outputs of [`ActorCritic::evaluate`] (each of shape `[B]`).
+#[derive(Debug, Clone)]
+pub struct Evaluated {
+    /// Log-probability of the given actions.
+    pub log_prob: Tensor,
+    /// Entropy of the action distribution per state.
+    pub entropy: Tensor,
+    /// Critic value per state.
+    pub value: Tensor,
+}
+
+/// An actor–critic network over a flat parameter vector.
+#[derive(Debug, Clone)]
+pub struct ActorCritic {
+    obs_dim: usize,
+    action: ActionKind,
+    cfg: NetConfig,
+    layout: ParamLayout,
+    actor: Vec<(usize, usize)>,
+    critic: Vec<(usize, usize)>,
+    log_std: Option<usize>,
+    device: Device,
+}
+
+const HALF_LN_2PI: f32 = 0.918_938_5;
+
+impl ActorCritic {
+    /// Builds the network for the given spaces (observations: a `Box`).
+    pub fn new(cfg: &NetConfig, obs_space: &Space, act_space: &Space) -> Result<Self> {
+        cfg.check("net.")?;
+        let obs_dim = match obs_space {
+            Space::Box { low, .. } if !low.is_empty() => low.len(),
+            other => {
+                return Err(AgentError::UnsupportedSpace(format!(
+                    "observation space {}; allowed: a non-empty Box",
+                    other.describe()
+                )))
+            }
+        };
+        let action = ActionKind::from_space(act_space)?;
+        let mut layout = ParamLayout::default();
+        let mut build = |part: NetPart, out_dim: usize, layout: &mut ParamLayout| {
+            let prefix = match part {
+                NetPart::Actor => "actor",
+                NetPart::Critic => "critic",
+            };
+            let mut dims = vec![obs_dim];
+            dims.extend(&cfg.hidden_sizes);
+            dims.push(out_dim);
+            (0..dims.len() - 1)
+                .map(|l| {
+                    let w = layout.push(
+                        format!("{prefix}.{l}.weight"),
+                        vec![dims[l + 1], dims[l]],
+                        part,
+                        ParamKind::Weight,
+                        l,
+                    );
+                    let b = layout.push(
+                        format!("{prefix}.{l}.bias"),
+                        vec![dims[l + 1]],
+                        part,
+                        ParamKind::Bias,
+                        l,
+                    );
+                    (w, b)
+                })
+                .collect::<Vec<_>>()
+        };
+        let actor = build(NetPart::Actor, action.output_dim(), &mut layout);
+        let log_std = match &action {
+            ActionKind::Gaussian { dim, .. } => Some(layout.push(
+                "actor.log_std".into(),
+                vec![*dim],
+                NetPart::Actor,
+                ParamKind::LogStd,
+                0,
+            )),
+            ActionKind::Categorical { .. } => None,
+        };
+        let critic = build(NetPart::Critic, 1, &mut layout);
+        Ok(ActorCritic {
+            obs_dim,
+            action,
+            cfg: cfg.clone(),
+            layout,
+            actor,
+            critic,
+            log_std,
+            device: Device::Cpu,
+        })
+    }
+
+    /// The flat parameter layout.
+    pub fn layout(&self) -> &ParamLayout {
+        &self.layout
+    }
+
+    /// Observation dimension.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// The action distribution kind.
+    pub fn action_kind(&self) -> &ActionKind {
+        &self.action
+    }
+
+    /// The candle device (CPU).
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Fresh initial parameters drawn from `rng`.
+    pub fn init_params<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f32> {
+        let mut theta = vec![0f32; self.layout.len()];
+        let n_actor = self.actor.len();
+        let n_critic = self.critic.len();
+        for (part, layers, n) in [
+            (NetPart::Actor, &self.actor, n_actor),
+            (NetPart::Critic, &self.critic, n_critic),
+        ] {
+            for (l, &(wi, bi)) in layers.iter().enumerate() {
+                let we = &self.layout.entries[wi];
+                let (rows, cols) = (we.shape[0], we.shape[1]);
+                if self.cfg.ortho_init {
+                    let gain = if l + 1 < n {
+                        2f64.sqrt()
+                    } else if part == NetPart::Actor {
+                        0.01
+                    } else {
+                        1.0
+                    };
+                    let w = orthogonal(rows, cols, gain, rng);
+                    we.slice_mut(&mut theta).copy_from_slice(&w);
+                } else {
+                    let bound = 1.0 / (cols as f32).sqrt();
+                    for v in we.slice_mut(&mut theta) {
+                        *v = rng.random_range(-bound..bound);
+                    }
+                    for v in self.layout.entries[bi].slice_mut(&mut theta) {
+                        *v = rng.random_range(-bound..bound);
+                    }
+                }
+            }
+        }
+        if let Some(i) = self.log_std {
+            self.layout.entries[i]
+                .slice_mut(&mut theta)
+                .fill(self.cfg.log_std_init);
+        }
+        theta
+    }
+
+    fn mlp_plain(&self, theta: &[f32], layers: &[(usize, usize)], x: &[f32]) -> Vec<f32> {
+        let mut cur = x.to_vec();
+        for (l, &(wi, bi)) in layers.iter().enumerate() {
+            let we = &self.layout.entries[wi];
+            let w = we.slice(theta);
+            let b = self.layout.entries[bi].slice(theta);
+            let (out, inp) = (we.shape[0], we.shape[1]);
+            let last = l + 1 == layers.len();
+            let next: Vec<f32> = (0..out)
+                .map(|o| {
+                    let row = &w[o * inp..(o + 1) * inp];
+                    let s = b[o] + row.iter().zip(&cur).map(|(a, c)| a * c).sum::<f32>();
+                    if last {
+                        s
+                    } else {
+                        self.cfg.activation.apply_f32(s)
+                    }
+                })
+                .collect();
+            cur = next;
+        }
+        cur
+    }
+
+    /// The critic's value of one observation (plain `f32` path).
+    pub fn value(&self, theta: &[f32], obs: &[f32]) -> f32 {
+        self.mlp_plain(theta, &self.critic, obs)[0]
+    }
+
+    /// The actor's raw output for one observation: logits (categorical) or
+    /// the mean (Gaussian).
+    pub fn actor_output(&self, theta: &[f32], obs: &[f32]) -> Vec<f32> {
+        self.mlp_plain(theta, &self.actor, obs)
+    }
+
+    /// Samples an action for one observation (or takes the mode when
+    /// `deterministic`); returns `(stored action, log-prob)`.
+    pub fn act<R: Rng + ?Sized>(
+        &self,
+        theta: &[f32],
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut R,
+    ) -> (Vec<f32>, f32) {
+        let out = self.actor_output(theta, obs);
+        match &self.action {
+            ActionKind::Categorical { .. } => {
+                let m = out.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                let lse = m + out.iter().map(|&z| (z - m).exp()).sum::<f32>().ln();
+                let idx = if deterministic {
+                    out.iter()
+                        .enumerate()
+                        .fold((0, f32::NEG_INFINITY), |acc, (i, &z)| if z > acc.1 { (i, z) } else { acc })
+                        .0
+                } else {
+                    let u: f32 = rng.random();
+                    let mut c = 0.0;
+                    let mut pick = out.len() - 1;
+                    for (i, &z) in out.iter().enumerate() {
+                        c += (z - lse).exp();
+                        if u < c {
+                            pick = i;
+                            break;
+                        }
+                    }
+                    pick
+                };
+                (vec![idx as f32], out[idx] - lse)
+            }
+            ActionKind::Gaussian { .. } => {
+                let ls = self.layout.entries[self.log_std.expect("gaussian has log_std")].slice(theta);
+                let mut logp = 0.0;
+                let a: Vec<f32> = out
+                    .iter()
+                    .zip(ls)
+                    .map(|(&mu, &l)| {
+                        let eps: f32 = if deterministic { 0.0 } else { rng.sample(StandardNormal) };
+                        logp += -0.5 * eps * eps - l - HALF_LN_2PI;
+                        mu + l.exp() * eps
+                    })
+                    .collect();
+                (a, logp)
+            }
+        }
+    }
+
+    /// Candle variables for every entry of `theta` (in layout order).
+    pub fn vars(&self, theta: &[f32]) -> Result<Vec<Var>> {
+        self.layout
+            .entries
+            .iter()
+            .map(|e| Ok(Var::from_slice(e.slice(theta), e.shape.as_slice(), &self.device)?))
+            .collect()
+    }
+
+    fn mlp(&self, vars: &[Var], layers: &[(usize, usize)], x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        for (l, &(wi, bi)) in layers.iter().enumerate() {
+            h = h.matmul(&vars[wi].as_tensor().t()?)?.broadcast_add(vars[bi].as_tensor())?;
+            if l + 1 < layers.len() {
+                h = self.cfg.activation.apply(&h)?;
+            }
+        }
+        Ok(h)
+    }
+
+    /// The actor's raw output `[B, out]` (logits or Gaussian mean) as a
+    /// candle graph, for adapters that add loss terms on the policy.
+    pub fn actor_forward(&self, vars: &[Var], obs: &Tensor) -> Result<Tensor> {
+        self.mlp(vars, &self.actor, obs)
+    }
+
+    /// The critic's values `[B]` as a candle graph.
+    pub fn critic_forward(&self, vars: &[Var], obs: &Tensor) -> Result<Tensor> {
+        Ok(self.mlp(vars, &self.critic, obs)?.squeeze(1)?)
+    }
+
+    /// Log-probabilities, entropies and values of a batch as a candle graph.
+    ///
+    /// `obs`: `[B, obs_dim]` f32. `actions`: `[B, 1]` u32 indices for a
+    /// categorical, `[B, dim]` f32 for a Gaussian.
+    pub fn evaluate(&self, vars: &[Var], obs: &Tensor, actions: &Tensor) -> Result<Evaluated> {
+        let out = self.actor_forward(vars, obs)?;
+        let (log_prob, entropy) = match &self.action {
+            ActionKind::Categorical { .. } => {
+                let logp_all = candle_nn::ops::log_softmax(&out, 1)?;
+                let log_prob = logp_all.gather(actions, 1)?.squeeze(1)?;
+                let entropy = (logp_all.exp()? * &logp_all)?.sum(1)?.neg()?;
+                (log_prob, entropy)
+            }
+            ActionKind::Gaussian { dim, .. } => {
+                let ls = vars[self.log_std.expect("gaussian has log_std")].as_tensor();
+                let z = actions.broadcast_sub(&out)?.broadcast_div(&ls.exp()?)?;
+                let log_prob = ((z.sqr()? * -0.5)?.sum(1)? - (ls.sum_all()? + (*dim as f64 * HALF_LN_2PI as f64))?)?;
+                let ent_scalar = (ls.sum_all()? + (*dim as f64 * (0.5 + HALF_LN_2PI as f64)))?;
+                let b = obs.dim(0)?;
+                let entropy = ent_scalar.broadcast_as(b)?;
+                (log_prob, entropy)
+            }
+        };
+        let value = self.critic_forward(vars, obs)?;
+        Ok(Evaluated {
+            log_prob,
+            entropy,
+            value,
+        })
+    }
+
+    /// The actions of a batch as the tensor [`ActorCritic::evaluate`] expects.
+    pub fn actions_tensor(&self, actions: &[f32], batch: usize) -> Result<Tensor> {
+        Ok(match &self.action {
+            ActionKind::Categorical { .. } => {
+                let idx: Vec<u32> = actions.iter().map(|&a| a as u32).collect();
+                Tensor::from_vec(idx, (batch, 1), &self.device)?
+            }
+            ActionKind::Gaussian { dim, .. } => Tensor::from_slice(actions, (batch, *dim), &self.device)?,
+        })
+    }
+
+    /// Observations as a `[B, obs_dim]` tensor.
+    pub fn obs_tensor(&self, obs: &[f32], batch: usize) -> Result<Tensor> {
+        Ok(Tensor::from_slice(obs, (batch, self.obs_dim), &self.device)?)
+    }
+
+    /// Flattens candle gradients of `vars` into one vector in layout order
+    /// (zeros for a variable the loss does not depend on).
+    pub fn flat_grad(&self, vars: &[Var], grads: &candle_core::backprop::GradStore) -> Result<Vec<f32>> {
+        let mut g = vec![0f32; self.layout.len()];
+        for (e, v) in self.layout.entries.iter().zip(vars) {
+            if let Some(t) = grads.get(v.as_tensor()) {
+                let vals = t.flatten_all()?.to_dtype(DType::F32)?.to_vec1::<f32>()?;
+                e.slice_mut(&mut g).copy_from_slice(&vals);
+            }
+        }
+        Ok(g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn spaces() -> (Space, Space, Space) {
+        let obs = Space::box1(vec![-1.0; 3], vec![1.0; 3]);
+        (obs, Space::discrete(4), Space::box1(vec![-2.0; 2], vec![2.0; 2]))
+    }
+
+    #[test]
+    fn plain_forward_matches_candle_forward() {
+        let (obs_s, disc, cont) = spaces();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for act_s in [disc, cont] {
+            let cfg = NetConfig {
+                hidden_sizes: vec![8, 5],
+                log_std_init: -0.3,
+                ..NetConfig::default()
+            };
+            let net = ActorCritic::new(&cfg, &obs_s, &act_s).unwrap();
+            let mut theta = net.init_params(&mut rng);
+            // Perturb so the output layer is not ~0 and biases are not 0.
+            for v in theta.iter_mut() {
+                *v += rng.random_range(-0.3..0.3);
+            }
+            let obs = [0.3f32, -0.7, 0.1];
+            let (a, logp) = net.act(&theta, &obs, false, &mut rng);
+            let vars = net.vars(&theta).unwrap();
+            let ev = net
+                .evaluate(&vars, &net.obs_tensor(&obs, 1).unwrap(), &net.actions_tensor(&a, 1).unwrap())
+                .unwrap();
+            let lp = ev.log_prob.to_vec1::<f32>().unwrap()[0];
+            let v = ev.value.to_vec1::<f32>().unwrap()[0];
+            assert!((lp - logp).abs() < 1e-5, "{lp} vs {logp}");
+            assert!((v - net.value(&theta, &obs)).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn gaussian_log_prob_and_entropy_match_closed_form() {
+        // N(mu, sigma²) with mu = actor output; hand formula:
+        // log p = −½((a−mu)/σ)² − log σ − ½ log 2π, H = ½ + ½ log 2π + log σ.
+        let (obs_s, _, cont) = spaces();
+        let cfg = NetConfig {
+            log_std_init: 0.5,
+            ..NetConfig::default()
+        };
+        let net = ActorCritic::new(&cfg, &obs_s, &cont).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let theta = net.init_params(&mut rng);
+        let obs = [0.1f32, 0.2, 0.3];
+        let mu = net.actor_output(&theta, &obs);
+        let a = [1.0f32, -0.5];
+        let vars = net.vars(&theta).unwrap();
+        let ev = net
+            .evaluate(&vars, &net.obs_tensor(&obs, 1).unwrap(), &net.actions_tensor(&a, 1).unwrap())
+            .unwrap();
+        let sigma = 0.5f64.exp();
+        let want: f64 = (0..2)
+            .map(|i| {
+                let z = (a[i] as f64 - mu[i] as f64) / sigma;
+                -0.5 * z * z - 0.5 - 0.5 * (2.0 * std::f64::consts::PI).ln()
+            })
+            .sum();
+        let h = 2.0 * (0.5 + 0.5 * (2.0 * std::f64::consts::PI).ln() + 0.5);
+        assert!((ev.log_prob.to_vec1::<f32>().unwrap()[0] as f64 - want).abs() < 1e-5);
+        assert!((ev.entropy.to_vec1::<f32>().unwrap()[0] as f64 - h).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,161 @@
+//! Unbiased MMD² with an RBF kernel k(x, y) = exp(−‖x − y‖² / (2σ²)) and its
+//! permutation p-value (Gretton et al. 2012, Eq. 3):
+//!
+//! MMD²_u = 1/(n(n−1)) Σ_{i≠j} k(x_i, x_j) + 1/(m(m−1)) Σ_{i≠j} k(y_i, y_j)
+//!          − 2/(nm) Σ_{i,j} k(x_i, y_j).
+//!
+//! σ is given, or by the median heuristic: the median (NumPy's, averaging the
+//! two middle values) of the Euclidean distances between all pairs i < j of
+//! the pooled sample; 1 when that median is 0. The bandwidth is computed once
+//! on the pooled sample, so it is the same under every permutation.
+//!
+//! ```
+//! use nsrl_detect::stats::mmd::{mmd_test, Bandwidth};
+//! let x: Vec<Vec<f64>> = (0..20).map(|i| vec![(i as f64 * 0.37).sin()]).collect();
+//! let y: Vec<Vec<f64>> = (0..20).map(|i| vec![3.0 + (i as f64 * 0.37).cos()]).collect();
+//! let r = mmd_test(&x, &y, Bandwidth::Median, 199, 0, None).unwrap();
+//! assert!(r.test.statistic > 0.5);
+//! assert_eq!(r.test.p_value, Some(1.0 / 200.0));
+//! ```
+
+use crate::error::{DetectError, Result};
+use crate::stats::permutation::{permutation_test, Groups, TestResult};
+use crate::util::{median_in_place, sq_dist};
+use serde::{Deserialize, Serialize};
+
+/// How σ of the RBF kernel is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Bandwidth {
+    /// Median heuristic on the pooled sample.
+    Median,
+    /// A given σ > 0.
+    Fixed(f64),
+}
+
+/// An MMD test's result: statistic, optional p-value, and the σ used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MmdResult {
+    /// MMD²_u and its permutation p-value.
+    pub test: TestResult,
+    /// The kernel bandwidth σ used.
+    pub sigma: f64,
+}
+
+/// Median of the pairwise Euclidean distances (i < j) of `rows`; 1 when it
+/// is 0 or there are fewer than two rows.
+pub fn median_heuristic(rows: &[&[f64]]) -> f64 {
+    let n = rows.len();
+    if n < 2 {
+        return 1.0;
+    }
+    let mut d = Vec::with_capacity(n * (n - 1) / 2);
+    for i in 0..n {
+        for j in i + 1..n {
+            d.push(sq_dist(rows[i], rows[j]).sqrt());
+        }
+    }
+    let m = median_in_place(&mut d);
+    if m > 0.0 && m.is_finite() {
+        m
+    } else {
+        1.0
+    }
+}
+
+/// The pooled kernel matrix (row-major, N × N) for pooled rows.
+fn kernel_matrix(rows: &[&[f64]], sigma: f64) -> Vec<f64> {
+    let n = rows.len();
+    let g = 1.0 / (2.0 * sigma * sigma);
+    let mut k = vec![0.0; n * n];
+    for i in 0..n {
+        k[i * n + i] = 1.0;
+        for j in i + 1..n {
+            let v = (-g * sq_dist(rows[i], rows[j])).exp();
+            k[i * n + j] = v;
+            k[j * n + i] = v;
+        }
+    }
+    k
+}
+
+/// MMD²_u from a pooled kernel matrix and the two index sets (NaN when a
+/// side has fewer than two rows).
+pub(crate) fn mmd2_from_kernel(k: &[f64], n: usize, a: &[usize], b: &[usize]) -> f64 {
+    let (na, nb) = (a.len(), b.len());
+    if na < 2 || nb < 2 {
+        return f64::NAN;
+    }
+    let block = |p: &[usize], q: &[usize]| -> f64 {
+        let mut s = 0.0;
+        for &i in p {
+            let row = &k[i * n..i * n + n];
+            for &j in q {
+                s += row[j];
+            }
+        }
+        s
+    };
+    let saa = block(a, a) - a.iter().map(|&i| k[i * n + i]).sum::<f64>();
+    let sbb = block(b, b) - b.iter().map(|&i| k[i * n + i]).sum::<f64>();
+    let sab = block(a, b);
+    let (fa, fb) = (na as f64, nb as f64);
+    saa / (fa * (fa - 1.0)) + sbb / (fb * (fb - 1.0)) - 2.0 * sab / (fa * fb)
+}
+
+/// Checks two samples: non-empty, same dimension, finite.
+pub(crate) fn check_pair(name: &str, x: &[Vec<f64>], y: &[Vec<f64>], min: usize) -> Result<usize> {
+    if x.len() < min || y.len() < min {
+        return Err(DetectError::Input(format!(
+            "{name} needs at least {min} rows per sample, got {} and {}",
+            x.len(),
+            y.len()
+        )));
+    }
+    let d = x[0].len();
+    if d == 0 {
+        return Err(DetectError::Input(format!("{name}: rows have no columns")));
+    }
+    crate::util::check_rows(name, x, d)?;
+    crate::util::check_rows(name, y, d).map_err(|_| {
+        DetectError::Input(format!(
+            "{name}: sample B's rows must have {d} columns like sample A's, and be finite"
+        ))
+    })?;
+    Ok(d)
+}
+
+/// MMD²_u between `x` and `y` with kernel bandwidth `sigma`.
+pub fn mmd2_unbiased(x: &[Vec<f64>], y: &[Vec<f64>], sigma: f64) -> f64 {
+    let pooled: Vec<&[f64]> = x.iter().chain(y).map(|r| r.as_slice()).collect();
+    let k = kernel_matrix(&pooled, sigma);
+    let a: Vec<usize> = (0..x.len()).collect();
+    let b: Vec<usize> = (x.len()..pooled.len()).collect();
+    mmd2_from_kernel(&k, pooled.len(), &a, &b)
+}
+
+/// MMD²_u test: statistic, permutation p-value over `permutations`
+/// relabellings (0 = none), optionally permuting whole groups.
+pub fn mmd_test(
+    x: &[Vec<f64>],
+    y: &[Vec<f64>],
+    bandwidth: Bandwidth,
+    permutations: usize,
+    seed: u64,
+    groups: Option<Groups<'_>>,
+) -> Result<MmdResult> {
+    check_pair("mmd", x, y, 2)?;
+    let pooled: Vec<&[f64]> = x.iter().chain(y).map(|r| r.as_slice()).collect();
+    let sigma = match bandwidth {
+        Bandwidth::Median => median_heuristic(&pooled),
+        Bandwidth::Fixed(s) if s > 0.0 && s.is_finite() => s,
+        Bandwidth::Fixed(s) => {
+            return Err(crate::error::bad("bandwidth", s, "a finite number > 0"));
+        }
+    };
+    let k = kernel_matrix(&pooled, sigma);
+    let n = pooled.len();
+    let test = permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
+        mmd2_from_kernel(&k, n, a, b)
+    })?;
+    Ok(MmdResult { test, sigma })
+}

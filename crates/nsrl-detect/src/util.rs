@@ -1,0 +1,67 @@
+//! Small numeric helpers shared by the statistics and detectors.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// The seeded generator every random choice in this crate uses.
+pub(crate) fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// Squared Euclidean distance.
+#[inline]
+pub(crate) fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+/// Mean of a slice (NaN when empty).
+pub(crate) fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+/// Population variance (divisor n).
+pub(crate) fn pop_var(x: &[f64]) -> f64 {
+    let m = mean(x);
+    x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / x.len() as f64
+}
+
+/// Sample variance (divisor n − 1).
+pub(crate) fn sample_var(x: &[f64]) -> f64 {
+    let m = mean(x);
+    x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (x.len() as f64 - 1.0)
+}
+
+/// Median as NumPy computes it (mean of the two middle values for an even
+/// count). Reorders `v`.
+pub(crate) fn median_in_place(v: &mut [f64]) -> f64 {
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let (_, hi, _) = v.select_nth_unstable_by(n / 2, |a, b| a.total_cmp(b));
+    let hi = *hi;
+    if n % 2 == 1 {
+        hi
+    } else {
+        let lo = v[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lo + hi)
+    }
+}
+
+/// Checks that every row of `rows` has `dim` columns and finite values.
+pub(crate) fn check_rows(name: &str, rows: &[Vec<f64>], dim: usize) -> crate::error::Result<()> {
+    for (i, r) in rows.iter().enumerate() {
+        if r.len() != dim {
+            return Err(crate::error::DetectError::Input(format!(
+                "{name}: row {i} has {} columns, expected {dim}",
+                r.len()
+            )));
+        }
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(crate::error::DetectError::Input(format!(
+                "{name}: row {i} has a non-finite value"
+            )));
+        }
+    }
+    Ok(())
+}

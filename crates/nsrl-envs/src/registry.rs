@@ -1,0 +1,281 @@
+//! The registry of environment ids: native classic-control environments
+//! (with their Gymnasium time limits), the non-stationary CartPole presets
+//! of the thesis, and the Gymnasium-bridged ids (asked first, through
+//! [`crate::gym::make`]).
+//!
+//! | id | what |
+//! |---|---|
+//! | `cartpole` | CartPole-v1, stationary (500-step limit) |
+//! | `cartpole-ns` | Table 3.1: (gravity, masspole, force_mag) = (9.8, 0.1, 10) → (20, 10, 10) → (9.8, 0.1, 30), changes at episodes 500 and 1000 of 1500 |
+//! | `cartpole-ns-3` | §3.4.4 pattern {1,2,3}: 3 stages of 500 episodes (the same as `cartpole-ns`) |
+//! | `cartpole-ns-5` | pattern {1,2,1,2,1}: 5 stages of 300 episodes (changes every 300 of 1500) |
+//! | `cartpole-ns-10` | pattern {3,2,1,3,2,3,1,3,1,2}: 10 stages of 150 episodes (changes every 150 of 1500) |
+//! | `acrobot` | Acrobot-v1 (500-step limit) |
+//! | `mountaincar` | MountainCar-v0 (200-step limit) |
+//! | `mountaincar-continuous` | MountainCarContinuous-v0 (999-step limit) |
+//! | `pendulum` | Pendulum-v1 (200-step limit) |
+//!
+//! The change-frequency presets keep the thesis's 1500-episode budget and
+//! split it into equal stages, so more change points mean shorter stages
+//! (the thesis: "the obtained reward will decrease for any method if the
+//! environment changes frequently"); §3.4.4 does not state the spacing.
+//!
+//! ```
+//! use nsrl_envs::{registry, Env};
+//! let env = registry::make("cartpole-ns", 0).unwrap();
+//! assert_eq!(env.change_points(), vec![500, 1000]);
+//! assert!(registry::make("cartpol", 0).err().unwrap().to_string().contains("cartpole-ns"));
+//! ```
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::classic::{Acrobot, CartPole, ContinuousMountainCar, MountainCar, Pendulum};
+use crate::env::{Env, EnvError, HiddenParam};
+use crate::schedule::{Schedule, ScheduledEnv, Stage};
+use crate::space::Space;
+use crate::wrappers::TimeLimit;
+
+/// The native ids with a one-line description each.
+pub const NATIVE_IDS: [(&str, &str); 9] = [
+    ("cartpole", "CartPole-v1 (Gymnasium dynamics), stationary"),
+    (
+        "cartpole-ns",
+        "CartPole, Table 3.1: (gravity, masspole, force_mag) (9.8,0.1,10) -> (20,10,10) -> (9.8,0.1,30) at episodes 500, 1000 of 1500",
+    ),
+    ("cartpole-ns-3", "CartPole, stage pattern {1,2,3}, 500 episodes per stage (= cartpole-ns)"),
+    ("cartpole-ns-5", "CartPole, stage pattern {1,2,1,2,1}, 300 episodes per stage (1500)"),
+    (
+        "cartpole-ns-10",
+        "CartPole, stage pattern {3,2,1,3,2,3,1,3,1,2}, 150 episodes per stage (1500)",
+    ),
+    ("acrobot", "Acrobot-v1 (Gymnasium dynamics, rk4, book version)"),
+    ("mountaincar", "MountainCar-v0 (Gymnasium dynamics)"),
+    ("mountaincar-continuous", "MountainCarContinuous-v0 (Gymnasium dynamics)"),
+    ("pendulum", "Pendulum-v1 (Gymnasium dynamics)"),
+];
+
+/// The three stages of Table 3.1 for CartPole: (gravity, masspole, force_mag).
+pub fn cartpole_stages() -> [Stage; 3] {
+    let st = |g, m, f| Stage::new(&[("gravity", g), ("masspole", m), ("force_mag", f)]);
+    [st(9.8, 0.1, 10.0), st(20.0, 10.0, 10.0), st(9.8, 0.1, 30.0)]
+}
+
+/// The preset schedule of a native id, if it has one.
+pub fn preset_schedule(id: &str) -> Option<Schedule> {
+    let stages = cartpole_stages();
+    // Patterns of §3.4.4, 1-based stage numbers converted to indices.
+    let (pattern, per_stage): (&[usize], u64) = match id {
+        "cartpole-ns" | "cartpole-ns-3" => (&[0, 1, 2], 500),
+        "cartpole-ns-5" => (&[0, 1, 0, 1, 0], 300),
+        "cartpole-ns-10" => (&[2, 1, 0, 2, 1, 2, 0, 2, 0, 1], 150),
+        _ => return None,
+    };
+    Some(Schedule::from_pattern(&stages, pattern, per_stage))
+}
+
+/// What an experiment file may change about a registered id.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvOverrides {
+    /// Hidden-parameter values set when the environment is made (after stage
+    /// 0 is applied). They persist across stages, except that a stage naming
+    /// the same parameter replaces it from its change point on.
+    #[serde(default)]
+    pub params: BTreeMap<String, f64>,
+    /// A schedule replacing the id's preset (or added to a stationary id).
+    #[serde(default)]
+    pub schedule: Option<Schedule>,
+    /// A time limit replacing the id's own (≥ 1).
+    #[serde(default)]
+    pub max_episode_steps: Option<u64>,
+}
+
+impl EnvOverrides {
+    /// Checks the values that can be checked without an environment (the
+    /// schedule's shape, the time limit); names and ranges are checked by
+    /// [`make_with`].
+    pub fn check(&self) -> Result<(), EnvError> {
+        if let Some(s) = &self.schedule {
+            s.check()?;
+        }
+        if self.max_episode_steps == Some(0) {
+            return Err(EnvError::Config("max_episode_steps must be >= 1, got 0".into()));
+        }
+        if let Some((k, v)) = self.params.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(EnvError::Config(format!("params.{k} must be finite, got {v}")));
+        }
+        Ok(())
+    }
+}
+
+/// Everything `nsrl env list` shows about an id.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnvInfo {
+    /// The id.
+    pub id: String,
+    /// One-line description.
+    pub description: String,
+    /// Observation space (`None` for bridged presets, known only once made).
+    pub observation_space: Option<Space>,
+    /// Action space (`None` for bridged presets, known only once made).
+    pub action_space: Option<Space>,
+    /// Hidden parameters with their defaults and ranges.
+    pub hidden_params: Vec<HiddenParam>,
+    /// Time limit.
+    pub max_episode_steps: Option<u64>,
+    /// The preset schedule, if any.
+    pub schedule: Option<Schedule>,
+    /// Whether the id is served by the Gymnasium bridge.
+    pub bridged: bool,
+}
+
+/// All known ids: native first, then the bridged presets.
+pub fn ids() -> Vec<String> {
+    NATIVE_IDS
+        .iter()
+        .map(|(id, _)| id.to_string())
+        .chain(crate::gym::preset_ids().into_iter().map(|(id, _)| id.to_string()))
+        .collect()
+}
+
+fn unknown(id: &str) -> EnvError {
+    EnvError::UnknownEnv {
+        id: id.to_string(),
+        known: format!("{}, or gym:<GymnasiumId>", ids().join(", ")),
+    }
+}
+
+/// The unwrapped native environment and its Gymnasium time limit.
+fn native_base(id: &str, seed: u64) -> Option<(Box<dyn Env>, u64)> {
+    Some(match id {
+        "cartpole" | "cartpole-ns" | "cartpole-ns-3" | "cartpole-ns-5" | "cartpole-ns-10" => {
+            (Box::new(CartPole::new(seed)), 500)
+        }
+        "acrobot" => (Box::new(Acrobot::new(seed)), 500),
+        "mountaincar" => (Box::new(MountainCar::new(seed)), 200),
+        "mountaincar-continuous" => (Box::new(ContinuousMountainCar::new(seed)), 999),
+        "pendulum" => (Box::new(Pendulum::new(seed)), 200),
+        _ => return None,
+    })
+}
+
+/// Makes the environment `id`; `seed` seeds its RNG (used by a first
+/// `reset(None)`). Unknown ids list the known ones.
+pub fn make(id: &str, seed: u64) -> Result<Box<dyn Env>, EnvError> {
+    make_with(id, seed, &EnvOverrides::default())
+}
+
+/// Makes `id` with an experiment's overrides: its own schedule, fixed
+/// parameter values, time limit.
+pub fn make_with(id: &str, seed: u64, overrides: &EnvOverrides) -> Result<Box<dyn Env>, EnvError> {
+    overrides.check()?;
+    let (mut env, schedule): (Box<dyn Env>, Option<Schedule>) =
+        if let Some(env) = crate::gym::make(id, seed)? {
+            let env = match overrides.max_episode_steps {
+                Some(m) => Box::new(TimeLimit::new(env, m)) as Box<dyn Env>,
+                None => env,
+            };
+            (env, overrides.schedule.clone())
+        } else {
+            let (base, limit) = native_base(id, seed).ok_or_else(|| unknown(id))?;
+            let limit = overrides.max_episode_steps.unwrap_or(limit);
+            let schedule = overrides.schedule.clone().or_else(|| preset_schedule(id));
+            (Box::new(TimeLimit::new(base, limit)), schedule)
+        };
+    if let Some(s) = schedule {
+        env = Box::new(ScheduledEnv::new(env, s)?.with_id(id));
+    }
+    for (k, &v) in &overrides.params {
+        env.set_param(k, v)?;
+    }
+    Ok(env)
+}
+
+/// Describes every native id and every bridged preset (bridged presets are
+/// not started, so their spaces are unknown here).
+pub fn list() -> Vec<EnvInfo> {
+    let mut out: Vec<EnvInfo> = NATIVE_IDS
+        .iter()
+        .map(|(id, desc)| {
+            let env = make(id, 0).expect("every native id is constructible");
+            EnvInfo {
+                id: id.to_string(),
+                description: desc.to_string(),
+                observation_space: Some(env.observation_space().clone()),
+                action_space: Some(env.action_space().clone()),
+                hidden_params: env.hidden_params(),
+                max_episode_steps: env.max_episode_steps(),
+                schedule: env.schedule().cloned(),
+                bridged: false,
+            }
+        })
+        .collect();
+    out.extend(crate::gym::preset_ids().into_iter().map(|(id, desc)| EnvInfo {
+        id: id.to_string(),
+        description: desc.to_string(),
+        observation_space: None,
+        action_space: None,
+        hidden_params: Vec::new(),
+        max_episode_steps: None,
+        schedule: None,
+        bridged: true,
+    }));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_have_the_documented_change_points() {
+        let cp = |id| make(id, 0).unwrap().change_points();
+        assert_eq!(cp("cartpole-ns"), vec![500, 1000]);
+        assert_eq!(cp("cartpole-ns-3"), vec![500, 1000]);
+        assert_eq!(cp("cartpole-ns-5"), vec![300, 600, 900, 1200]);
+        assert_eq!(cp("cartpole-ns-10"), (1..10).map(|k| 150 * k).collect::<Vec<_>>());
+        assert!(cp("cartpole").is_empty());
+        let s = preset_schedule("cartpole-ns-10").unwrap();
+        // Pattern {3,2,1,...}: the first stage is Table 3.1's stage 3 (force 30).
+        assert_eq!(s.stages[0].params["force_mag"], 30.0);
+        assert_eq!(s.total, Some(1500));
+    }
+
+    #[test]
+    fn unknown_ids_and_params_are_explained() {
+        let e = make("nope", 0).err().unwrap().to_string();
+        assert!(e.contains("cartpole, cartpole-ns") && e.contains("pendulum"), "{e}");
+        let ov = EnvOverrides {
+            params: [("gravity".to_string(), -1.0)].into(),
+            ..Default::default()
+        };
+        assert!(make_with("cartpole", 0, &ov).err().unwrap().to_string().contains("[0, 100]"));
+    }
+
+    #[test]
+    fn overrides_replace_limit_and_schedule() {
+        let ov: EnvOverrides = toml_like(
+            r#"{"max_episode_steps": 7, "params": {"velocity_noise_std": 0.05},
+                "schedule": {"stages": [{"gravity": 9.8}, {"gravity": 15.0}], "change_points": [4]}}"#,
+        );
+        let env = make_with("cartpole", 0, &ov).unwrap();
+        assert_eq!(env.max_episode_steps(), Some(7));
+        assert_eq!(env.change_points(), vec![4]);
+        assert_eq!(env.id(), "cartpole");
+    }
+
+    fn toml_like(json: &str) -> EnvOverrides {
+        serde_json::from_str(json).unwrap()
+    }
+
+    #[test]
+    fn list_covers_every_native_id() {
+        let l = list();
+        for (id, _) in NATIVE_IDS {
+            let info = l.iter().find(|i| i.id == id).unwrap();
+            assert!(info.observation_space.is_some() && !info.hidden_params.is_empty(), "{id}");
+        }
+    }
+}

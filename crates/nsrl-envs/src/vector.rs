@@ -1,0 +1,246 @@
+//! Vectorized environments: [`VectorEnv`] (object-safe, so worker-backed
+//! environments can implement it too) and [`SyncVectorEnv`], which steps
+//! `n` environments one after the other in this thread.
+//!
+//! # Autoreset: same-step, as Stable-Baselines3's `VecEnv`
+//!
+//! When sub-environment `i`'s episode ends on a step (terminated or
+//! truncated), the vector env resets it immediately (`reset(None)`, which
+//! continues its RNG stream) and that same [`VecStep`] carries:
+//!
+//! * `obs[i]`: the **first observation of the next episode**;
+//! * `final_obs[i] = Some(last observation of the finished episode)` (use it
+//!   to bootstrap a truncated episode's value);
+//! * `reward[i]`, `terminated[i]`, `truncated[i]`: those of the finished step;
+//! * `episode[i] = Some(EpisodeEnd { ret, length, stage })`: the finished
+//!   episode's return, length and hidden stage (ground truth, for logs).
+//!
+//! On other steps `final_obs[i]` and `episode[i]` are `None`. The caller
+//! never calls `reset` on a sub-environment itself. `reset(Some(seed))`
+//! seeds sub-environment `i` with `seed + i`.
+//!
+//! ```
+//! use nsrl_envs::{vector::{SyncVectorEnv, VectorEnv}, Action};
+//! let mut v = SyncVectorEnv::make("cartpole", 2, 0).unwrap();
+//! let obs = v.reset(Some(7)).unwrap();
+//! assert_eq!(obs.len(), 2);
+//! let mut finished = 0;
+//! for _ in 0..200 {
+//!     let s = v.step(&[Action::Discrete(0), Action::Discrete(1)]).unwrap();
+//!     finished += s.episode.iter().flatten().count();
+//! }
+//! assert!(finished > 0); // always pushing one way ends episodes quickly
+//! ```
+
+use crate::env::{Action, Env, EnvError, Info};
+use crate::space::Space;
+
+/// A finished episode, reported on the step that ends it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeEnd {
+    /// Undiscounted return.
+    pub ret: f64,
+    /// Number of steps.
+    pub length: u64,
+    /// Hidden stage the episode ran under (at its last step).
+    pub stage: usize,
+}
+
+/// The result of one [`VectorEnv::step`]; entry `i` belongs to
+/// sub-environment `i`. See the module docs for the autoreset rule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VecStep {
+    /// Next observations (the next episode's first one where an episode ended).
+    pub obs: Vec<Vec<f32>>,
+    /// Rewards.
+    pub reward: Vec<f64>,
+    /// Terminal states of the MDP.
+    pub terminated: Vec<bool>,
+    /// Time-limit truncations.
+    pub truncated: Vec<bool>,
+    /// The true last observation, where an episode ended on this step.
+    pub final_obs: Vec<Option<Vec<f32>>>,
+    /// The finished episode's statistics, where an episode ended.
+    pub episode: Vec<Option<EpisodeEnd>>,
+    /// The info of each step (of the finished step, where an episode ended).
+    pub info: Vec<Info>,
+}
+
+/// A batch of environments stepped together, with same-step autoreset.
+pub trait VectorEnv: Send {
+    /// Number of sub-environments.
+    fn num_envs(&self) -> usize;
+    /// The observation space of one sub-environment.
+    fn single_observation_space(&self) -> &Space;
+    /// The action space of one sub-environment.
+    fn single_action_space(&self) -> &Space;
+    /// Resets every sub-environment (`Some(seed)`: sub-environment `i` gets
+    /// `seed + i`) and returns their first observations.
+    fn reset(&mut self, seed: Option<u64>) -> Result<Vec<Vec<f32>>, EnvError>;
+    /// Steps every sub-environment with its action (`actions.len() ==
+    /// num_envs()`), autoresetting those whose episode ends.
+    fn step(&mut self, actions: &[Action]) -> Result<VecStep, EnvError>;
+    /// The hidden stage in force in each sub-environment (ground truth).
+    fn stages(&self) -> Vec<usize>;
+}
+
+/// Steps its environments sequentially in the calling thread.
+pub struct SyncVectorEnv {
+    envs: Vec<Box<dyn Env>>,
+    returns: Vec<f64>,
+    lengths: Vec<u64>,
+    started: bool,
+}
+
+impl SyncVectorEnv {
+    /// Wraps `envs` (at least one; all with the same spaces).
+    pub fn new(envs: Vec<Box<dyn Env>>) -> Result<Self, EnvError> {
+        let first = envs
+            .first()
+            .ok_or_else(|| EnvError::Config("a vector env needs at least one environment".into()))?;
+        for e in &envs[1..] {
+            if e.observation_space() != first.observation_space()
+                || e.action_space() != first.action_space()
+            {
+                return Err(EnvError::Config(format!(
+                    "vector env: '{}' and '{}' have different spaces",
+                    first.id(),
+                    e.id()
+                )));
+            }
+        }
+        let n = envs.len();
+        Ok(SyncVectorEnv {
+            envs,
+            returns: vec![0.0; n],
+            lengths: vec![0; n],
+            started: false,
+        })
+    }
+
+    /// `n` copies of registry id `id`, copy `i` made with seed `seed + i`.
+    pub fn make(id: &str, n: usize, seed: u64) -> Result<Self, EnvError> {
+        if n == 0 {
+            return Err(EnvError::Config("num_envs must be >= 1, got 0".into()));
+        }
+        let envs = (0..n as u64)
+            .map(|i| crate::registry::make(id, seed.wrapping_add(i)))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::new(envs)
+    }
+
+    /// The sub-environments (for ground truth and hidden parameters).
+    pub fn envs(&self) -> &[Box<dyn Env>] {
+        &self.envs
+    }
+}
+
+impl VectorEnv for SyncVectorEnv {
+    fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+    fn single_observation_space(&self) -> &Space {
+        self.envs[0].observation_space()
+    }
+    fn single_action_space(&self) -> &Space {
+        self.envs[0].action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<Vec<Vec<f32>>, EnvError> {
+        let mut out = Vec::with_capacity(self.envs.len());
+        for (i, e) in self.envs.iter_mut().enumerate() {
+            out.push(e.reset(seed.map(|s| s.wrapping_add(i as u64)))?.0);
+        }
+        self.returns.iter_mut().for_each(|r| *r = 0.0);
+        self.lengths.iter_mut().for_each(|l| *l = 0);
+        self.started = true;
+        Ok(out)
+    }
+    fn step(&mut self, actions: &[Action]) -> Result<VecStep, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        let n = self.envs.len();
+        if actions.len() != n {
+            return Err(EnvError::Config(format!(
+                "vector env step needs {n} actions, got {}",
+                actions.len()
+            )));
+        }
+        let mut out = VecStep {
+            obs: Vec::with_capacity(n),
+            reward: Vec::with_capacity(n),
+            terminated: Vec::with_capacity(n),
+            truncated: Vec::with_capacity(n),
+            final_obs: Vec::with_capacity(n),
+            episode: Vec::with_capacity(n),
+            info: Vec::with_capacity(n),
+        };
+        for (i, (e, a)) in self.envs.iter_mut().zip(actions).enumerate() {
+            let s = e.step(a)?;
+            self.returns[i] += s.reward;
+            self.lengths[i] += 1;
+            out.reward.push(s.reward);
+            out.terminated.push(s.terminated);
+            out.truncated.push(s.truncated);
+            if s.terminated || s.truncated {
+                out.episode.push(Some(EpisodeEnd {
+                    ret: self.returns[i],
+                    length: self.lengths[i],
+                    stage: s.info.stage,
+                }));
+                self.returns[i] = 0.0;
+                self.lengths[i] = 0;
+                out.final_obs.push(Some(s.obs));
+                out.obs.push(e.reset(None)?.0);
+            } else {
+                out.episode.push(None);
+                out.final_obs.push(None);
+                out.obs.push(s.obs);
+            }
+            out.info.push(s.info);
+        }
+        Ok(out)
+    }
+    fn stages(&self) -> Vec<usize> {
+        self.envs.iter().map(|e| e.stage()).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn autoreset_reports_final_obs_and_next_first_obs() {
+        // One sub-env with a 3-step limit: step 3 truncates and autoresets.
+        let ov = crate::registry::EnvOverrides {
+            max_episode_steps: Some(3),
+            ..Default::default()
+        };
+        let env = crate::registry::make_with("cartpole", 0, &ov).unwrap();
+        let mut v = SyncVectorEnv::new(vec![env]).unwrap();
+        v.reset(Some(5)).unwrap();
+        let a = [Action::Discrete(0)];
+        v.step(&a).unwrap();
+        v.step(&a).unwrap();
+        let s = v.step(&a).unwrap();
+        assert!(s.truncated[0] && !s.terminated[0]);
+        assert_eq!(s.episode[0], Some(EpisodeEnd { ret: 3.0, length: 3, stage: 0 }));
+        let last = s.final_obs[0].clone().unwrap();
+        // The new episode's first observation is a fresh reset state in (-0.05, 0.05).
+        assert!(s.obs[0].iter().all(|x| x.abs() < 0.05));
+        assert_ne!(last, s.obs[0]);
+        assert!(v.step(&a).unwrap().episode[0].is_none());
+    }
+
+    #[test]
+    fn reset_seeds_sub_env_i_with_seed_plus_i() {
+        let mut v = SyncVectorEnv::make("cartpole", 3, 0).unwrap();
+        let obs = v.reset(Some(10)).unwrap();
+        let mut single = crate::registry::make("cartpole", 99).unwrap();
+        for (i, o) in obs.iter().enumerate() {
+            assert_eq!(&single.reset(Some(10 + i as u64)).unwrap().0, o);
+        }
+        assert!(v.step(&[Action::Discrete(0)]).is_err());
+    }
+}

@@ -1,0 +1,14 @@
+//! Environment wrappers with Gymnasium's meaning: [`TimeLimit`] (truncation
+//! after a number of steps) and [`EpisodeStatistics`] (the finished
+//! episode's return and length in `info.episode`). The hidden-parameter
+//! schedule wrapper is [`crate::schedule::ScheduledEnv`].
+//!
+//! Every wrapper forwards the ground-truth accessors (`stage`, `schedule`,
+//! `change_points`, `episodes_started`) and the hidden parameters of the
+//! environment it wraps.
+
+pub mod episode_statistics;
+pub mod time_limit;
+
+pub use episode_statistics::EpisodeStatistics;
+pub use time_limit::TimeLimit;

@@ -1,0 +1,117 @@
+//! [`TimeLimit`]: truncates an episode after `max_episode_steps` steps, as
+//! Gymnasium's `TimeLimit` wrapper does (`truncated` is set on the step that
+//! reaches the limit, even if that step also terminates).
+//!
+//! ```
+//! use nsrl_envs::{classic::CartPole, wrappers::TimeLimit, Action, Env};
+//! let mut env = TimeLimit::new(CartPole::new(0), 3);
+//! env.reset(Some(0)).unwrap();
+//! env.step(&Action::Discrete(0)).unwrap();
+//! env.step(&Action::Discrete(1)).unwrap();
+//! assert!(env.step(&Action::Discrete(0)).unwrap().truncated);
+//! assert!(env.step(&Action::Discrete(0)).is_err()); // needs a reset now
+//! ```
+
+use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
+use crate::schedule::Schedule;
+use crate::space::Space;
+
+/// Truncates episodes after a fixed number of steps.
+#[derive(Debug, Clone)]
+pub struct TimeLimit<E> {
+    inner: E,
+    max_episode_steps: u64,
+    elapsed: u64,
+    /// `None` before the first reset; `Some(true)` once the episode ended.
+    done: Option<bool>,
+}
+
+impl<E: Env> TimeLimit<E> {
+    /// Wraps `inner` with a limit of `max_episode_steps` steps per episode
+    /// (at least 1; 0 is raised to 1).
+    pub fn new(inner: E, max_episode_steps: u64) -> Self {
+        TimeLimit {
+            inner,
+            max_episode_steps: max_episode_steps.max(1),
+            elapsed: 0,
+            done: None,
+        }
+    }
+    /// The wrapped environment.
+    pub fn inner(&self) -> &E {
+        &self.inner
+    }
+    /// The wrapped environment, mutably.
+    pub fn inner_mut(&mut self) -> &mut E {
+        &mut self.inner
+    }
+    /// Steps taken in the current episode.
+    pub fn elapsed_steps(&self) -> u64 {
+        self.elapsed
+    }
+}
+
+impl<E: Env> Env for TimeLimit<E> {
+    fn id(&self) -> &str {
+        self.inner.id()
+    }
+    fn observation_space(&self) -> &Space {
+        self.inner.observation_space()
+    }
+    fn action_space(&self) -> &Space {
+        self.inner.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
+        let r = self.inner.reset(seed)?;
+        self.elapsed = 0;
+        self.done = Some(false);
+        Ok(r)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        match self.done {
+            None => return Err(EnvError::NotReset),
+            Some(true) => return Err(EnvError::NeedsReset),
+            Some(false) => {}
+        }
+        let mut s = self.inner.step(action)?;
+        self.elapsed += 1;
+        if self.elapsed >= self.max_episode_steps {
+            s.truncated = true;
+        }
+        if s.terminated || s.truncated {
+            self.done = Some(true);
+        }
+        Ok(s)
+    }
+    fn hidden_params(&self) -> Vec<HiddenParam> {
+        self.inner.hidden_params()
+    }
+    fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
+        self.inner.set_param(name, value)
+    }
+    /// Sets the state and starts a fresh episode count there.
+    fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
+        let obs = self.inner.set_state(state)?;
+        self.elapsed = 0;
+        self.done = Some(false);
+        Ok(obs)
+    }
+    fn stage(&self) -> usize {
+        self.inner.stage()
+    }
+    fn schedule(&self) -> Option<&Schedule> {
+        self.inner.schedule()
+    }
+    fn change_points(&self) -> Vec<u64> {
+        self.inner.change_points()
+    }
+    fn episodes_started(&self) -> Option<u64> {
+        self.inner.episodes_started()
+    }
+    fn max_episode_steps(&self) -> Option<u64> {
+        Some(match self.inner.max_episode_steps() {
+            Some(m) => m.min(self.max_episode_steps),
+            None => self.max_episode_steps,
+        })
+    }
+}
