@@ -7,7 +7,11 @@ Gymnasium (``nsrl_gym/MiniGridNS-v0``, ``nsrl_gym/VizdoomNS-v0``); their
 optional packages (minigrid, vizdoom) are imported only when one is made.
 """
 
-import gymnasium as _gym
+try:
+    import gymnasium as _gym
+except ModuleNotFoundError:  # the worker reports what to pip install
+    _gym = None
 
-_gym.register(id="nsrl_gym/MiniGridNS-v0", entry_point="nsrl_gym.minigrid_ns:make_minigrid_ns")
-_gym.register(id="nsrl_gym/VizdoomNS-v0", entry_point="nsrl_gym.vizdoom_ns:VizdoomNSEnv")
+if _gym is not None:
+    _gym.register(id="nsrl_gym/MiniGridNS-v0", entry_point="nsrl_gym.minigrid_ns:make_minigrid_ns")
+    _gym.register(id="nsrl_gym/VizdoomNS-v0", entry_point="nsrl_gym.vizdoom_ns:VizdoomNSEnv")

@@ -2,10 +2,12 @@
 
 An 8x8 MiniGrid room (6x6 floor inside the outer wall), the agent starting in
 the top-left corner facing east, the green goal in the bottom-right corner,
-and a few wall tiles placed by one of three fixed layouts (hidden parameter
-``layout`` in {0, 1, 2}; Fig. 3.4 of the thesis moves the obstacles during
-training).  A layout change takes effect at the next ``reset`` (MiniGrid
-builds its grid there).  Every layout leaves the goal reachable (tested).
+and a wall across the room's middle column with one gap, whose position is set
+by one of three fixed layouts (hidden parameter ``layout`` in {0, 1, 2}: gap
+at the top, bottom or middle row; Fig. 3.4 of the thesis moves the obstacles
+during training), so each layout blocks the shortest path of the others.  A
+layout change takes effect at the next ``reset`` (MiniGrid builds its grid
+there).  Every layout leaves the goal reachable (tested).
 
 MiniGrid's own rules apply unchanged: reward ``1 - 0.9 * steps / max_steps``
 on reaching the goal (terminated), truncation after ``max_steps`` (default
@@ -18,12 +20,11 @@ anything in a room without objects.
 
 from gymnasium import spaces
 
-# (x, y) wall tiles of each layout, inside the 1..6 floor.
-LAYOUTS = (
-    ((2, 3), (3, 3), (4, 3), (5, 3)),  # a bar across the middle, gap on the right
-    ((3, 2), (3, 3), (3, 4), (3, 5), (3, 6)),  # a vertical wall, gap at the top
-    ((2, 5), (3, 5), (4, 5), (5, 5), (5, 4), (5, 2)),  # an L around the goal, gaps left and top
-)
+# The obstacle: a wall across column x = 4 with one gap, whose row moves with
+# the layout (top, bottom, middle), so each layout blocks the others' paths.
+WALL_X = 4
+GAP_Y = (1, 6, 3)
+LAYOUTS = tuple(tuple((WALL_X, y) for y in range(1, 7) if y != gap) for gap in GAP_Y)
 
 
 def _env_class():

@@ -20,6 +20,7 @@ the monster dies or the player does; ``truncated`` when the scenario's
 """
 
 import os
+import tempfile
 
 import gymnasium as gym
 import numpy as np
@@ -65,7 +66,17 @@ class VizdoomNSEnv(gym.Env):
         g.set_screen_resolution(vzd.ScreenResolution.RES_160X120)
         g.set_screen_format(vzd.ScreenFormat.GRAY8 if self._grey else vzd.ScreenFormat.RGB24)
         g.set_mode(vzd.Mode.PLAYER)
-        g.init()
+        # ViZDoom writes _vizdoom.ini and a _vizdoom/ folder into the working
+        # directory at init: keep them in a temporary folder instead.
+        scratch = os.path.join(tempfile.gettempdir(), "nsrl_vizdoom")
+        os.makedirs(scratch, exist_ok=True)
+        g.set_doom_config_path(os.path.join(scratch, "_vizdoom.ini"))
+        cwd = os.getcwd()
+        os.chdir(scratch)
+        try:
+            g.init()
+        finally:
+            os.chdir(cwd)
         self._game, self._loaded = g, self.scenario
         self._buttons = np.eye(g.get_available_buttons_size(), dtype=np.int64).tolist()
 

@@ -110,7 +110,11 @@ class Worker:
         except gym.error.UnregisteredEnv as e:
             return self.fail("unknown_id", f"Gymnasium does not know the environment id '{env_id}': {e}")
         except gym.error.DependencyNotInstalled as e:
-            return self.fail("missing_package", f"{env_id} needs a package that is not installed: {e}")
+            return self.fail(
+                "missing_package",
+                f"{env_id} needs a package that is not installed: {e} (nsrl's python/requirements.txt "
+                "pins prebuilt wheels, e.g. box2d==2.3.10: python3 -m pip install -r python/requirements.txt)",
+            )
         except ModuleNotFoundError as e:
             return self.fail(
                 "missing_package",
@@ -243,7 +247,7 @@ class Worker:
 PLUGINS = {"MiniGrid-": "minigrid", "BabyAI-": "minigrid", "Vizdoom": "vizdoom.gymnasium_wrapper"}
 
 # Import names whose pip package is named differently.
-PIP_NAMES = {"Box2D": "box2d==2.3.10", "minigrid": "minigrid==3.0.0", "vizdoom": "vizdoom==1.3.2",
+PIP_NAMES = {"Box2D": "box2d==2.3.10", "minigrid": "minigrid==3.3.0", "vizdoom": "vizdoom==1.3.2",
              "pygame": "pygame-ce", "gymnasium": "gymnasium==1.2.2", "numpy": "numpy"}
 
 

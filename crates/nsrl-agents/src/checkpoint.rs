@@ -33,8 +33,10 @@ pub type ExtraTensor = (String, Vec<usize>, Vec<f32>);
 struct PpoState {
     format: u32,
     config: PpoConfig,
-    obs_space: Space,
-    act_space: Space,
+    /// TOML (JSON has no infinity, and box bounds may be infinite).
+    obs_space: String,
+    /// TOML.
+    act_space: String,
     seed: u64,
     reinits: u64,
     rng_seed: Vec<u8>,
@@ -64,6 +66,19 @@ fn floats(b: &[u8]) -> Vec<f32> {
         .collect()
 }
 
+#[derive(Serialize, Deserialize)]
+struct SpaceDoc {
+    space: Space,
+}
+
+fn space_toml(s: &Space) -> Result<String> {
+    toml::to_string(&SpaceDoc { space: s.clone() }).map_err(ck)
+}
+
+fn space_from_toml(s: &str) -> Result<Space> {
+    Ok(toml::from_str::<SpaceDoc>(s).map_err(ck)?.space)
+}
+
 fn ck<E: std::fmt::Display>(e: E) -> AgentError {
     AgentError::Checkpoint(e.to_string())
 }
@@ -75,8 +90,8 @@ impl Ppo {
         let state = PpoState {
             format: FORMAT,
             config: self.cfg.clone(),
-            obs_space: self.obs_space.clone(),
-            act_space: self.act_space.clone(),
+            obs_space: space_toml(&self.obs_space)?,
+            act_space: space_toml(&self.act_space)?,
             seed: self.seed,
             reinits: self.reinits,
             rng_seed: self.rng.get_seed().to_vec(),
@@ -143,7 +158,9 @@ impl Ppo {
             Some(s) => serde_json::from_str(s).map_err(ck)?,
             None => serde_json::Value::Null,
         };
-        let mut ppo = Ppo::new(state.config, &state.obs_space, &state.act_space, state.seed)?;
+        let obs_space = space_from_toml(&state.obs_space)?;
+        let act_space = space_from_toml(&state.act_space)?;
+        let mut ppo = Ppo::new(state.config, &obs_space, &act_space, state.seed)?;
         let layout = ppo.layout().clone();
         let mut adam = Adam::new(layout.len(), state.adam_eps);
         adam.t = state.adam_t;

@@ -11,7 +11,8 @@
 //!   tensors; per-layer norms and DARL's `d_c`;
 //! * [`policy`]: MLP actor (categorical / diagonal Gaussian) and critic;
 //! * [`rollout`]: rollout buffer and GAE(λ);
-//! * [`adam`], [`init`]: optimizer and orthogonal initialisation;
+//! * [`adam`], [`init`], [`fast_tanh`]: optimizer, orthogonal
+//!   initialisation, a fast `tanh` op;
 //! * [`checkpoint`]: safetensors weights + optimizer + RNG + config;
 //! * [`trainer`]: a whole training run with its run folder (`nsrl train`).
 #![warn(missing_docs)]
@@ -21,6 +22,7 @@ pub mod adapters;
 pub mod checkpoint;
 pub mod conv;
 pub mod error;
+pub mod fast_tanh;
 pub mod hook;
 pub mod init;
 pub mod layout;

@@ -40,14 +40,14 @@ pub enum Activation {
 impl Activation {
     fn apply_f32(self, x: f32) -> f32 {
         match self {
-            Activation::Tanh => x.tanh(),
+            Activation::Tanh => crate::fast_tanh::tanh(x),
             Activation::Relu => x.max(0.0),
         }
     }
 
     fn apply(self, x: &Tensor) -> candle_core::Result<Tensor> {
         match self {
-            Activation::Tanh => x.tanh(),
+            Activation::Tanh => crate::fast_tanh::tanh_tensor(x),
             Activation::Relu => x.relu(),
         }
     }
@@ -222,7 +222,7 @@ impl ActorCritic {
         };
         let action = ActionKind::from_space(act_space)?;
         let mut layout = ParamLayout::default();
-        let mut build = |part: NetPart, out_dim: usize, layout: &mut ParamLayout| {
+        let build = |part: NetPart, out_dim: usize, layout: &mut ParamLayout| {
             let prefix = match part {
                 NetPart::Actor => "actor",
                 NetPart::Critic => "critic",

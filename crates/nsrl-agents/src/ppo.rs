@@ -707,8 +707,9 @@ impl Ppo {
     /// The action for one observation: sampled, or the mode when
     /// `deterministic`. Uses (and advances) the learner's RNG when sampling.
     pub fn act(&mut self, obs: &[f32], deterministic: bool) -> nsrl_envs::Action {
-        let (a, _) = self.net().act(&self.theta, obs, deterministic, &mut self.rng);
-        self.net().action_kind().to_env_action(&a)
+        let net = self.loss.net();
+        let (a, _) = net.act(&self.theta, obs, deterministic, &mut self.rng);
+        net.action_kind().to_env_action(&a)
     }
 
     /// The loss and flat gradient of the current parameters on `mb`

@@ -1,1 +1,466 @@
-//! A whole training run (placeholder until written).
+//! A whole training run with its run folder: the engine of `nsrl train`.
+//!
+//! A run folder holds:
+//!
+//! * `config.toml` — the resolved [`TrainSpec`] (every field);
+//! * `episodes.csv` — `episode,env_step,return,length,stage`, one row per
+//!   finished episode (episode from 0; `env_step` = total env steps when it
+//!   finished), appended after every rollout;
+//! * `checkpoint/state.safetensors` — the learner ([`crate::checkpoint`])
+//!   plus the run's action log, written every `checkpoint_every` updates and
+//!   at the end;
+//! * `summary.json` — written atomically when the run ends:
+//!   `env_steps, episodes, updates, wall_s, steps_per_s, mean_return_last_20`
+//!   and the last update's statistics.
+//!
+//! **Resuming.** Environments cannot be serialised through the [`Env`]
+//! trait, so the checkpoint stores every action the learner sent. Resuming
+//! rebuilds the vector env from the config, resets it with the learner's
+//! seed and replays the actions (cheap next to learning: native CartPole
+//! steps in well under a microsecond), checks that the observations reached
+//! equal the saved ones bit for bit (an error otherwise: a non-deterministic
+//! environment), truncates `episodes.csv` to the checkpoint's episode count
+//! and continues. A resumed run writes the same `episodes.csv` as an
+//! uninterrupted one.
+//!
+//! [`Env`]: nsrl_envs::Env
+
+use std::collections::VecDeque;
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use nsrl_envs::{SyncVectorEnv, VectorEnv};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AgentError, Result};
+use crate::hook::NoHook;
+use crate::ppo::{LrHorizon, Ppo, PpoConfig, UpdateStats, PRESETS};
+
+/// The learners `nsrl train --algo` accepts.
+pub const ALGOS: [&str; 1] = ["ppo"];
+
+/// The resolved configuration of a run (`config.toml` in the run folder).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainSpec {
+    /// Environment id (see `nsrl env list`).
+    pub env: String,
+    /// Learner (`ppo`).
+    pub algo: String,
+    /// The preset the hyperparameters started from (`sb3`, `cleanrl`, `thesis`).
+    pub preset: String,
+    /// The run's seed.
+    pub seed: u64,
+    /// Budget in env steps (0 when the budget is in episodes). The last
+    /// rollout may overshoot, as in SB3.
+    pub steps: u64,
+    /// Budget in episodes (0 when the budget is in steps).
+    pub episodes: u64,
+    /// Updates between checkpoints, 1..=1_000_000.
+    pub checkpoint_every: u64,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+}
+
+impl TrainSpec {
+    /// A spec for `env` with a preset's hyperparameters, seed 0, 100 000 steps.
+    pub fn new(env: &str, preset: &str) -> Result<Self> {
+        Ok(TrainSpec {
+            env: env.to_string(),
+            algo: "ppo".into(),
+            preset: preset.to_string(),
+            seed: 0,
+            steps: 100_000,
+            episodes: 0,
+            checkpoint_every: 10,
+            ppo: PpoConfig::preset(preset)?,
+        })
+    }
+
+    /// Resolves a spec: the preset (from `preset`, else the file's `preset`
+    /// key, else `sb3`), overlaid with the TOML `file` (any subset of the
+    /// fields of `config.toml`; unknown fields are rejected), then with
+    /// `edit` (command-line flags), then checked.
+    pub fn resolve(
+        preset: Option<&str>,
+        file: Option<&str>,
+        edit: impl FnOnce(&mut TrainSpec),
+    ) -> Result<Self> {
+        let table: toml::Table = match file {
+            Some(text) => toml::from_str(text).map_err(|e| AgentError::config("config file", e.message(), "a TOML table with the fields of config.toml"))?,
+            None => toml::Table::new(),
+        };
+        let preset = match (preset, table.get("preset")) {
+            (Some(p), _) => p.to_string(),
+            (None, Some(toml::Value::String(p))) => p.clone(),
+            (None, Some(other)) => return Err(AgentError::config("preset", other, &PRESETS.join(", "))),
+            (None, None) => "sb3".to_string(),
+        };
+        let base = TrainSpec::new("cartpole", &preset)?;
+        let mut merged = toml::Table::try_from(&base).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
+        merge(&mut merged, table);
+        merged.insert("preset".into(), toml::Value::String(preset));
+        let mut spec: TrainSpec = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e: toml::de::Error| AgentError::config("config file", e.message(), "the fields of config.toml"))?;
+        edit(&mut spec);
+        spec.check()?;
+        Ok(spec)
+    }
+
+    /// Checks every field (the error names it and its allowed values).
+    pub fn check(&self) -> Result<()> {
+        if !ALGOS.contains(&self.algo.as_str()) {
+            return Err(AgentError::config("algo", &self.algo, &ALGOS.join(", ")));
+        }
+        if !PRESETS.contains(&self.preset.as_str()) {
+            return Err(AgentError::UnknownPreset {
+                name: self.preset.clone(),
+                allowed: PRESETS.join(", "),
+            });
+        }
+        if (self.steps == 0) == (self.episodes == 0) {
+            return Err(AgentError::config(
+                "steps/episodes",
+                format!("steps = {}, episodes = {}", self.steps, self.episodes),
+                "exactly one of them > 0",
+            ));
+        }
+        if !(1..=1_000_000).contains(&self.checkpoint_every) {
+            return Err(AgentError::config("checkpoint_every", self.checkpoint_every, "1..=1000000"));
+        }
+        self.ppo.check()
+    }
+
+    /// The spec as TOML text (what `config.toml` holds).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a TrainSpec always serialises")
+    }
+}
+
+fn merge(dst: &mut toml::Table, src: toml::Table) {
+    for (k, v) in src {
+        match (dst.get_mut(&k), v) {
+            (Some(toml::Value::Table(d)), toml::Value::Table(s)) => merge(d, s),
+            (_, v) => {
+                dst.insert(k, v);
+            }
+        }
+    }
+}
+
+/// The end-of-run summary (`summary.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Environment id.
+    pub env: String,
+    /// Learner.
+    pub algo: String,
+    /// Seed.
+    pub seed: u64,
+    /// Env steps taken.
+    pub env_steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Updates done.
+    pub updates: u64,
+    /// Wall-clock seconds of training (all sessions of a resumed run).
+    pub wall_s: f64,
+    /// `env_steps / wall_s`.
+    pub steps_per_s: f64,
+    /// Mean return of the last 20 finished episodes (NaN → null if none).
+    pub mean_return_last_20: Option<f64>,
+    /// The last update's statistics (without per-layer deltas).
+    pub last_update: Option<UpdateStats>,
+}
+
+/// A training run bound to its folder.
+pub struct Trainer {
+    spec: TrainSpec,
+    dir: PathBuf,
+    ppo: Ppo,
+    envs: SyncVectorEnv,
+    actions: Vec<f32>,
+    csv: std::io::BufWriter<std::fs::File>,
+    recent: VecDeque<f64>,
+    wall_before: f64,
+    started: Instant,
+    last: Option<UpdateStats>,
+}
+
+const CSV_HEADER: &str = "episode,env_step,return,length,stage";
+
+impl Trainer {
+    /// Starts a new run in `dir` (created if missing; it must not already
+    /// hold a run).
+    pub fn create(spec: TrainSpec, dir: &Path) -> Result<Self> {
+        spec.check()?;
+        if dir.join("config.toml").exists() {
+            return Err(AgentError::config(
+                "out",
+                dir.display(),
+                "a folder that holds no run yet (use --resume to continue one)",
+            ));
+        }
+        let (ppo, envs) = build(&spec)?;
+        std::fs::create_dir_all(dir.join("checkpoint")).map_err(|e| AgentError::io(dir, e))?;
+        write_atomic(&dir.join("config.toml"), spec.to_toml().as_bytes())?;
+        let csv_path = dir.join("episodes.csv");
+        let mut f = std::fs::File::create(&csv_path).map_err(|e| AgentError::io(&csv_path, e))?;
+        writeln!(f, "{CSV_HEADER}").map_err(|e| AgentError::io(&csv_path, e))?;
+        Ok(Trainer {
+            spec,
+            dir: dir.to_path_buf(),
+            ppo,
+            envs,
+            actions: Vec::new(),
+            csv: std::io::BufWriter::new(f),
+            recent: VecDeque::new(),
+            wall_before: 0.0,
+            started: Instant::now(),
+            last: None,
+        })
+    }
+
+    /// Resumes the run in `dir` from its last checkpoint.
+    pub fn resume(dir: &Path) -> Result<Self> {
+        let cfg_path = dir.join("config.toml");
+        let text = std::fs::read_to_string(&cfg_path).map_err(|_| {
+            AgentError::config("resume", dir.display(), "a run folder (it must hold config.toml from an earlier `nsrl train`)")
+        })?;
+        let spec: TrainSpec = toml::from_str(&text)
+            .map_err(|e| AgentError::config("config.toml", e.message(), "the fields of config.toml"))?;
+        spec.check()?;
+        let ck = dir.join("checkpoint").join("state.safetensors");
+        if !ck.exists() {
+            return Err(AgentError::config(
+                "resume",
+                dir.display(),
+                "a run folder with a checkpoint (checkpoint/state.safetensors is missing)",
+            ));
+        }
+        let (ppo, extra, tensors) = Ppo::load(&ck)?;
+        if ppo.config() != &spec.ppo {
+            return Err(AgentError::Checkpoint("the checkpoint's config differs from config.toml".into()));
+        }
+        let wall_before = extra.get("wall_s").and_then(|v| v.as_f64()).unwrap_or(0.0);
+        let actions = tensors
+            .into_iter()
+            .find(|(n, _, _)| n == "actions")
+            .map(|(_, _, v)| v)
+            .unwrap_or_default();
+        let (_, mut envs) = build(&spec)?;
+        replay(&ppo, &mut envs, &actions)?;
+        // Keep the header and the first `episodes` rows of episodes.csv.
+        let csv_path = dir.join("episodes.csv");
+        let file = std::fs::File::open(&csv_path).map_err(|e| AgentError::io(&csv_path, e))?;
+        let mut rows: Vec<String> = Vec::new();
+        for line in std::io::BufReader::new(file).lines() {
+            rows.push(line.map_err(|e| AgentError::io(&csv_path, e))?);
+        }
+        let keep = ppo.episodes() as usize + 1;
+        if rows.len() < keep || rows[0] != CSV_HEADER {
+            return Err(AgentError::Checkpoint(format!(
+                "{} holds {} episodes, the checkpoint {}",
+                csv_path.display(),
+                rows.len().saturating_sub(1),
+                ppo.episodes()
+            )));
+        }
+        rows.truncate(keep);
+        let mut recent = VecDeque::new();
+        for r in &rows[1..] {
+            let ret: f64 = r
+                .split(',')
+                .nth(2)
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| AgentError::Checkpoint(format!("bad row in episodes.csv: {r}")))?;
+            push_recent(&mut recent, ret);
+        }
+        let mut text = rows.join("\n");
+        text.push('\n');
+        write_atomic(&csv_path, text.as_bytes())?;
+        let f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(|e| AgentError::io(&csv_path, e))?;
+        Ok(Trainer {
+            spec,
+            dir: dir.to_path_buf(),
+            ppo,
+            envs,
+            actions,
+            csv: std::io::BufWriter::new(f),
+            recent,
+            wall_before,
+            started: Instant::now(),
+            last: None,
+        })
+    }
+
+    /// The run's spec.
+    pub fn spec(&self) -> &TrainSpec {
+        &self.spec
+    }
+
+    /// The learner.
+    pub fn ppo(&self) -> &Ppo {
+        &self.ppo
+    }
+
+    /// The run folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Whether the budget is spent.
+    pub fn done(&self) -> bool {
+        if self.spec.steps > 0 {
+            self.ppo.env_steps() >= self.spec.steps
+        } else {
+            self.ppo.episodes() >= self.spec.episodes
+        }
+    }
+
+    /// Fraction of the budget spent, in [0, 1].
+    pub fn progress(&self) -> f64 {
+        let f = if self.spec.steps > 0 {
+            self.ppo.env_steps() as f64 / self.spec.steps as f64
+        } else {
+            self.ppo.episodes() as f64 / self.spec.episodes as f64
+        };
+        f.min(1.0)
+    }
+
+    /// Mean return of the last 20 finished episodes.
+    pub fn mean_return_last_20(&self) -> Option<f64> {
+        if self.recent.is_empty() {
+            None
+        } else {
+            Some(self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+        }
+    }
+
+    /// Wall-clock seconds of training so far (all sessions).
+    pub fn wall_s(&self) -> f64 {
+        self.wall_before + self.started.elapsed().as_secs_f64()
+    }
+
+    /// One update: collect, log finished episodes, update, and checkpoint
+    /// every `checkpoint_every` updates.
+    pub fn step(&mut self) -> Result<&UpdateStats> {
+        let rollout = self.ppo.collect(&mut self.envs)?;
+        self.actions.extend_from_slice(&rollout.actions);
+        let csv_path = self.dir.join("episodes.csv");
+        let first = self.ppo.episodes() - rollout.episodes.len() as u64;
+        for (k, ep) in rollout.episodes.iter().enumerate() {
+            writeln!(
+                self.csv,
+                "{},{},{},{},{}",
+                first + k as u64,
+                ep.env_step,
+                ep.ret,
+                ep.length,
+                ep.stage
+            )
+            .map_err(|e| AgentError::io(&csv_path, e))?;
+            push_recent(&mut self.recent, ep.ret);
+        }
+        self.csv.flush().map_err(|e| AgentError::io(&csv_path, e))?;
+        let stats = self.ppo.update(&rollout, &mut NoHook)?;
+        self.last = Some(stats);
+        if self.ppo.updates() % self.spec.checkpoint_every == 0 {
+            self.checkpoint()?;
+        }
+        Ok(self.last.as_ref().expect("set above"))
+    }
+
+    /// Writes the checkpoint now.
+    pub fn checkpoint(&mut self) -> Result<()> {
+        let csv_path = self.dir.join("episodes.csv");
+        self.csv.flush().map_err(|e| AgentError::io(&csv_path, e))?;
+        let width = self.spec.ppo.n_envs * self.ppo.net().action_kind().stored_dim();
+        let extra = serde_json::json!({ "wall_s": self.wall_s() });
+        let t = ("actions".to_string(), vec![self.actions.len() / width, width], self.actions.clone());
+        self.ppo
+            .save(&self.dir.join("checkpoint").join("state.safetensors"), &extra, &[t])
+    }
+
+    /// Ends the run: final checkpoint and `summary.json`.
+    pub fn finish(mut self) -> Result<Summary> {
+        self.checkpoint()?;
+        let wall_s = self.wall_s();
+        let mut last = self.last.take();
+        if let Some(l) = last.as_mut() {
+            l.layer_deltas.clear();
+        }
+        let s = Summary {
+            env: self.spec.env.clone(),
+            algo: self.spec.algo.clone(),
+            seed: self.spec.seed,
+            env_steps: self.ppo.env_steps(),
+            episodes: self.ppo.episodes(),
+            updates: self.ppo.updates(),
+            wall_s,
+            steps_per_s: self.ppo.env_steps() as f64 / wall_s.max(1e-9),
+            mean_return_last_20: self.mean_return_last_20(),
+            last_update: last,
+        };
+        let json = serde_json::to_string_pretty(&s).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
+        write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
+        Ok(s)
+    }
+}
+
+fn push_recent(q: &mut VecDeque<f64>, r: f64) {
+    q.push_back(r);
+    if q.len() > 20 {
+        q.pop_front();
+    }
+}
+
+/// The learner and vector env a spec describes.
+pub fn build(spec: &TrainSpec) -> Result<(Ppo, SyncVectorEnv)> {
+    let envs = SyncVectorEnv::make(&spec.env, spec.ppo.n_envs, spec.seed)?;
+    let obs = envs.single_observation_space().clone();
+    let act = envs.single_action_space().clone();
+    let mut ppo = Ppo::new(spec.ppo.clone(), &obs, &act, spec.seed)?;
+    ppo.set_lr_horizon(if spec.steps > 0 {
+        LrHorizon::Steps(spec.steps)
+    } else {
+        LrHorizon::Episodes(spec.episodes)
+    });
+    Ok((ppo, envs))
+}
+
+/// Brings a fresh vector env to the state the learner left its envs in, by
+/// resetting it with the learner's seed and replaying `actions`
+/// (`[steps, n_envs · act_dim]`, stored actions).
+fn replay(ppo: &Ppo, envs: &mut SyncVectorEnv, actions: &[f32]) -> Result<()> {
+    let Some(want) = ppo.current_obs() else {
+        return Ok(());
+    };
+    let kind = ppo.net().action_kind();
+    let ad = kind.stored_dim();
+    let n = envs.num_envs();
+    let mut obs = envs.reset(Some(ppo.env_seed()))?;
+    for step in actions.chunks(n * ad) {
+        let acts: Vec<_> = step.chunks(ad).map(|a| kind.to_env_action(a)).collect();
+        obs = envs.step(&acts)?.obs;
+    }
+    let got: Vec<f32> = obs.concat();
+    if got.len() != want.len() || got.iter().zip(want).any(|(a, b)| a.to_bits() != b.to_bits()) {
+        return Err(AgentError::Checkpoint(
+            "replaying the logged actions did not reproduce the saved observations (is the environment deterministic?)".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| AgentError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))
+}

@@ -48,7 +48,7 @@ pub enum Structure {
 /// gets exactly one row; for [`Structure::PerEpisode`] detectors it gets all
 /// rows of one episode with the episode column removed. [`run_rows`] does that
 /// grouping.
-pub trait Detector: Send {
+pub trait Detector: Send + std::fmt::Debug {
     /// The command-line id of the detector.
     fn id(&self) -> &'static str;
     /// How rows are grouped into updates.

@@ -28,7 +28,7 @@
 //!         alarms.push(t);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![102]);
+//! assert_eq!(alarms, vec![118]); // 18 steps of deviation ≈ 3 reach λ = 50
 //! ```
 #![warn(missing_docs)]
 

@@ -53,10 +53,17 @@ where
     let err = |check: &'static str, detail: String| fail(&id, check, detail);
 
     // 1. Step before reset.
-    let a0 = env.action_space().sample(&mut ChaCha8Rng::seed_from_u64(seed));
+    let a0 = env
+        .action_space()
+        .sample(&mut ChaCha8Rng::seed_from_u64(seed));
     match env.step(&a0) {
         Err(EnvError::NotReset) => {}
-        other => return Err(err("step before reset", format!("expected NotReset, got {other:?}"))),
+        other => {
+            return Err(err(
+                "step before reset",
+                format!("expected NotReset, got {other:?}"),
+            ))
+        }
     }
 
     // 2 + 3. Determinism and spaces over several episodes.
@@ -91,11 +98,24 @@ where
     let mut env2 = make().map_err(|e| err("construct", e.to_string()))?;
     let t2 = run(&mut env2)?;
     if t1 != t2 {
-        let i = t1.iter().zip(&t2).position(|(a, b)| a != b).unwrap_or(t1.len().min(t2.len()));
-        return Err(err("determinism", format!("trajectories differ at record {i}")));
+        let i = t1
+            .iter()
+            .zip(&t2)
+            .position(|(a, b)| a != b)
+            .unwrap_or(t1.len().min(t2.len()));
+        return Err(err(
+            "determinism",
+            format!("trajectories differ at record {i}"),
+        ));
     }
-    let r1 = env.reset(Some(seed)).map_err(|e| err("reset", e.to_string()))?.0;
-    let r2 = env.reset(Some(seed)).map_err(|e| err("reset", e.to_string()))?.0;
+    let r1 = env
+        .reset(Some(seed))
+        .map_err(|e| err("reset", e.to_string()))?
+        .0;
+    let r2 = env
+        .reset(Some(seed))
+        .map_err(|e| err("reset", e.to_string()))?
+        .0;
     if r1 != r2 {
         return Err(err("reset determinism", format!("{r1:?} != {r2:?}")));
     }
@@ -103,20 +123,31 @@ where
     // 4. Step after the end of an episode (the last recorded one ended,
     // unless it hit the 2000-step cap).
     if t1.last().is_some_and(|r| r.2 || r.3) {
-        let a = env2.action_space().sample(&mut ChaCha8Rng::seed_from_u64(seed));
+        let a = env2
+            .action_space()
+            .sample(&mut ChaCha8Rng::seed_from_u64(seed));
         match env2.step(&a) {
             Err(EnvError::NeedsReset) => {}
-            other => return Err(err("step after end", format!("expected NeedsReset, got {other:?}"))),
+            other => {
+                return Err(err(
+                    "step after end",
+                    format!("expected NeedsReset, got {other:?}"),
+                ))
+            }
         }
     }
 
     // 5. Invalid actions.
-    env.reset(Some(seed)).map_err(|e| err("reset", e.to_string()))?;
+    env.reset(Some(seed))
+        .map_err(|e| err("reset", e.to_string()))?;
     for bad in invalid_actions(env.action_space()) {
         match env.step(&bad) {
             Err(EnvError::InvalidAction { .. }) => {}
             other => {
-                return Err(err("invalid action", format!("{bad:?}: expected InvalidAction, got {other:?}")))
+                return Err(err(
+                    "invalid action",
+                    format!("{bad:?}: expected InvalidAction, got {other:?}"),
+                ))
             }
         }
     }
@@ -124,21 +155,41 @@ where
     // 6. Hidden parameters.
     for p in env.hidden_params() {
         if !(p.min <= p.value && p.value <= p.max) {
-            return Err(err("param range", format!("{} = {} not in [{}, {}]", p.name, p.value, p.min, p.max)));
+            return Err(err(
+                "param range",
+                format!("{} = {} not in [{}, {}]", p.name, p.value, p.min, p.max),
+            ));
         }
         if p.max.is_finite() && env.set_param(&p.name, p.max + 1.0 + p.max.abs()).is_ok() {
-            return Err(err("param range", format!("{} accepted a value above {}", p.name, p.max)));
+            return Err(err(
+                "param range",
+                format!("{} accepted a value above {}", p.name, p.max),
+            ));
         }
-        let before = env.reset(Some(seed)).map_err(|e| err("reset", e.to_string()))?.0;
-        env.set_param(&p.name, p.min).map_err(|e| err("set param", e.to_string()))?;
-        let after = env.reset(Some(seed)).map_err(|e| err("reset", e.to_string()))?.0;
-        env.set_param(&p.name, p.value).map_err(|e| err("set param", e.to_string()))?;
+        let before = env
+            .reset(Some(seed))
+            .map_err(|e| err("reset", e.to_string()))?
+            .0;
+        env.set_param(&p.name, p.min)
+            .map_err(|e| err("set param", e.to_string()))?;
+        let after = env
+            .reset(Some(seed))
+            .map_err(|e| err("reset", e.to_string()))?
+            .0;
+        env.set_param(&p.name, p.value)
+            .map_err(|e| err("set param", e.to_string()))?;
         if before.len() != after.len() {
-            return Err(err("params hidden", format!("setting {} changed the observation size", p.name)));
+            return Err(err(
+                "params hidden",
+                format!("setting {} changed the observation size", p.name),
+            ));
         }
     }
     if env.set_param("no_such_parameter", 0.0).is_ok() {
-        return Err(err("unknown param", "an unknown parameter name was accepted".into()));
+        return Err(err(
+            "unknown param",
+            "an unknown parameter name was accepted".into(),
+        ));
     }
     Ok(())
 }
@@ -180,9 +231,101 @@ fn invalid_actions(space: &Space) -> Vec<Action> {
                 Action::Discrete(0),
             ]
         }
-        Space::MultiDiscrete { nvec } => vec![
-            Action::MultiDiscrete(nvec.clone()),
-            Action::Discrete(0),
-        ],
+        Space::MultiDiscrete { nvec } => {
+            vec![Action::MultiDiscrete(nvec.clone()), Action::Discrete(0)]
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::{Info, Step};
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    /// A one-dimensional toy env that breaks one rule of the contract.
+    struct Broken {
+        flaw: &'static str,
+        t: u64,
+        started: bool,
+        obs_space: Space,
+        act_space: Space,
+    }
+
+    static CALLS: AtomicU64 = AtomicU64::new(0);
+
+    impl Env for Broken {
+        fn id(&self) -> &str {
+            "broken"
+        }
+        fn observation_space(&self) -> &Space {
+            &self.obs_space
+        }
+        fn action_space(&self) -> &Space {
+            &self.act_space
+        }
+        fn reset(&mut self, _seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
+            self.t = 0;
+            self.started = true;
+            let x = if self.flaw == "nondeterministic" {
+                (CALLS.fetch_add(1, Ordering::Relaxed) % 7) as f32 / 10.0
+            } else {
+                0.0
+            };
+            Ok((vec![x], Info::default()))
+        }
+        fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+            if !self.started && self.flaw != "steps before reset" {
+                return Err(EnvError::NotReset);
+            }
+            if self.t >= 3 {
+                return Err(EnvError::NeedsReset);
+            }
+            if !self.act_space.contains(action) && self.flaw != "accepts any action" {
+                return Err(EnvError::InvalidAction {
+                    action: action.clone(),
+                    space: self.act_space.describe(),
+                });
+            }
+            self.t += 1;
+            let x = if self.flaw == "leaves its space" { 5.0 } else { 0.5 };
+            Ok(Step {
+                obs: vec![x],
+                reward: 1.0,
+                terminated: self.t == 3,
+                truncated: false,
+                info: Info::default(),
+            })
+        }
+    }
+
+    fn check(flaw: &'static str) -> Result<(), CheckError> {
+        check_env(
+            || {
+                Ok(Box::new(Broken {
+                    flaw,
+                    t: 0,
+                    started: false,
+                    obs_space: Space::box1(vec![-1.0], vec![1.0]),
+                    act_space: Space::discrete(2),
+                }) as Box<dyn Env>)
+            },
+            0,
+            3,
+        )
+    }
+
+    #[test]
+    fn a_correct_env_passes_and_each_flaw_is_named() {
+        check("none").unwrap();
+        for (flaw, name) in [
+            ("steps before reset", "step before reset"),
+            ("leaves its space", "step obs in space"),
+            ("nondeterministic", "determinism"),
+            ("accepts any action", "invalid action"),
+        ] {
+            let e = check(flaw).unwrap_err();
+            assert_eq!(e.check, name, "{flaw}: {e}");
+        }
     }
 }

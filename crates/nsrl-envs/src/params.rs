@@ -95,7 +95,10 @@ mod tests {
     fn names_and_ranges_are_checked() {
         assert_eq!(check_param("e", &SPECS, "mass", 2.0).unwrap(), 1);
         let e = check_param("e", &SPECS, "gravty", 1.0).unwrap_err();
-        assert!(e.to_string().contains("gravity [0, 100], mass [0.5, 2]"), "{e}");
+        assert!(
+            e.to_string().contains("gravity [0, 100], mass [0.5, 2]"),
+            "{e}"
+        );
         let e = check_param("e", &SPECS, "mass", 2.5).unwrap_err();
         assert!(e.to_string().contains("[0.5, 2]"), "{e}");
         assert!(check_param("e", &SPECS, "mass", f64::NAN).is_err());

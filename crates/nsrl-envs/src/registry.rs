@@ -101,10 +101,14 @@ impl EnvOverrides {
             s.check()?;
         }
         if self.max_episode_steps == Some(0) {
-            return Err(EnvError::Config("max_episode_steps must be >= 1, got 0".into()));
+            return Err(EnvError::Config(
+                "max_episode_steps must be >= 1, got 0".into(),
+            ));
         }
         if let Some((k, v)) = self.params.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(EnvError::Config(format!("params.{k} must be finite, got {v}")));
+            return Err(EnvError::Config(format!(
+                "params.{k} must be finite, got {v}"
+            )));
         }
         Ok(())
     }
@@ -136,7 +140,11 @@ pub fn ids() -> Vec<String> {
     NATIVE_IDS
         .iter()
         .map(|(id, _)| id.to_string())
-        .chain(crate::gym::preset_ids().into_iter().map(|(id, _)| id.to_string()))
+        .chain(
+            crate::gym::preset_ids()
+                .into_iter()
+                .map(|(id, _)| id.to_string()),
+        )
         .collect()
 }
 
@@ -212,16 +220,20 @@ pub fn list() -> Vec<EnvInfo> {
             }
         })
         .collect();
-    out.extend(crate::gym::preset_ids().into_iter().map(|(id, desc)| EnvInfo {
-        id: id.to_string(),
-        description: desc.to_string(),
-        observation_space: None,
-        action_space: None,
-        hidden_params: Vec::new(),
-        max_episode_steps: None,
-        schedule: None,
-        bridged: true,
-    }));
+    out.extend(
+        crate::gym::preset_ids()
+            .into_iter()
+            .map(|(id, desc)| EnvInfo {
+                id: id.to_string(),
+                description: desc.to_string(),
+                observation_space: None,
+                action_space: None,
+                hidden_params: Vec::new(),
+                max_episode_steps: None,
+                schedule: None,
+                bridged: true,
+            }),
+    );
     out
 }
 
@@ -235,7 +247,10 @@ mod tests {
         assert_eq!(cp("cartpole-ns"), vec![500, 1000]);
         assert_eq!(cp("cartpole-ns-3"), vec![500, 1000]);
         assert_eq!(cp("cartpole-ns-5"), vec![300, 600, 900, 1200]);
-        assert_eq!(cp("cartpole-ns-10"), (1..10).map(|k| 150 * k).collect::<Vec<_>>());
+        assert_eq!(
+            cp("cartpole-ns-10"),
+            (1..10).map(|k| 150 * k).collect::<Vec<_>>()
+        );
         assert!(cp("cartpole").is_empty());
         let s = preset_schedule("cartpole-ns-10").unwrap();
         // Pattern {3,2,1,...}: the first stage is Table 3.1's stage 3 (force 30).
@@ -246,12 +261,19 @@ mod tests {
     #[test]
     fn unknown_ids_and_params_are_explained() {
         let e = make("nope", 0).err().unwrap().to_string();
-        assert!(e.contains("cartpole, cartpole-ns") && e.contains("pendulum"), "{e}");
+        assert!(
+            e.contains("cartpole, cartpole-ns") && e.contains("pendulum"),
+            "{e}"
+        );
         let ov = EnvOverrides {
             params: [("gravity".to_string(), -1.0)].into(),
             ..Default::default()
         };
-        assert!(make_with("cartpole", 0, &ov).err().unwrap().to_string().contains("[0, 100]"));
+        assert!(make_with("cartpole", 0, &ov)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("[0, 100]"));
     }
 
     #[test]
@@ -275,7 +297,10 @@ mod tests {
         let l = list();
         for (id, _) in NATIVE_IDS {
             let info = l.iter().find(|i| i.id == id).unwrap();
-            assert!(info.observation_space.is_some() && !info.hidden_params.is_empty(), "{id}");
+            assert!(
+                info.observation_space.is_some() && !info.hidden_params.is_empty(),
+                "{id}"
+            );
         }
     }
 }

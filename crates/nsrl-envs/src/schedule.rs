@@ -144,7 +144,9 @@ impl Schedule {
         for (k, st) in self.stages.iter().enumerate() {
             for (name, v) in &st.params {
                 if !v.is_finite() {
-                    return bad(format!("schedule.stages[{k}].{name} must be finite, got {v}"));
+                    return bad(format!(
+                        "schedule.stages[{k}].{name} must be finite, got {v}"
+                    ));
                 }
             }
         }
@@ -190,7 +192,10 @@ impl Schedule {
 
     /// The stage in force at `counter` (episode index or step index, 0-based).
     pub fn stage_at(&self, counter: u64) -> usize {
-        self.change_points.iter().take_while(|&&c| c <= counter).count()
+        self.change_points
+            .iter()
+            .take_while(|&&c| c <= counter)
+            .count()
     }
 
     /// Equal-length stages following `pattern` (stage indices into
@@ -339,7 +344,10 @@ mod tests {
 
     fn two_stage(unit: Unit) -> Schedule {
         Schedule {
-            stages: vec![Stage::new(&[("gravity", 9.8)]), Stage::new(&[("gravity", 20.0)])],
+            stages: vec![
+                Stage::new(&[("gravity", 9.8)]),
+                Stage::new(&[("gravity", 20.0)]),
+            ],
             change_points: vec![3],
             unit,
             total: None,
@@ -347,14 +355,22 @@ mod tests {
     }
 
     fn gravity(env: &dyn Env) -> f64 {
-        env.hidden_params().iter().find(|p| p.name == "gravity").unwrap().value
+        env.hidden_params()
+            .iter()
+            .find(|p| p.name == "gravity")
+            .unwrap()
+            .value
     }
 
     #[test]
     fn check_rejects_bad_shapes() {
         let mut s = two_stage(Unit::Episodes);
         s.change_points = vec![];
-        assert!(s.check().unwrap_err().to_string().contains("stages - 1 = 1"));
+        assert!(s
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("stages - 1 = 1"));
         s.change_points = vec![0];
         assert!(s.check().is_err());
         let mut s = two_stage(Unit::Episodes);
@@ -362,7 +378,9 @@ mod tests {
         assert!(s.check().is_err());
         let mut s = two_stage(Unit::Episodes);
         s.stages[1] = Stage::new(&[("gravty", 1.0)]);
-        let e = ScheduledEnv::new(CartPole::new(0), s).unwrap_err().to_string();
+        let e = ScheduledEnv::new(CartPole::new(0), s)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("gravity [0, 100]"), "{e}");
         let mut s = two_stage(Unit::Episodes);
         s.stages[1] = Stage::new(&[("gravity", 1000.0)]);
@@ -400,7 +418,10 @@ mod tests {
             assert_eq!(info.stage, usize::from(e >= 3));
             assert_eq!(gravity(&env), if e >= 3 { 20.0 } else { 9.8 });
         }
-        let noise = env.hidden_params().into_iter().find(|p| p.name == "velocity_noise_std");
+        let noise = env
+            .hidden_params()
+            .into_iter()
+            .find(|p| p.name == "velocity_noise_std");
         assert_eq!(noise.unwrap().value, 0.01);
         assert_eq!(env.episodes_started(), Some(6));
     }

@@ -95,8 +95,7 @@ impl Space {
             }
             Space::MultiDiscrete { nvec } => {
                 x.len() == nvec.len()
-                    && x
-                        .iter()
+                    && x.iter()
                         .zip(nvec)
                         .all(|(v, n)| v.fract() == 0.0 && *v >= 0.0 && (*v as u64) < *n)
             }
@@ -127,7 +126,9 @@ impl Space {
     /// use a shifted exponential).
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Action {
         match self {
-            Space::Discrete { n, start } => Action::Discrete(start + rng.random_range(0..*n) as i64),
+            Space::Discrete { n, start } => {
+                Action::Discrete(start + rng.random_range(0..*n) as i64)
+            }
             Space::Box { low, high, .. } => Action::Continuous(
                 low.iter()
                     .zip(high)

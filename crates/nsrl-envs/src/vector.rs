@@ -95,9 +95,9 @@ pub struct SyncVectorEnv {
 impl SyncVectorEnv {
     /// Wraps `envs` (at least one; all with the same spaces).
     pub fn new(envs: Vec<Box<dyn Env>>) -> Result<Self, EnvError> {
-        let first = envs
-            .first()
-            .ok_or_else(|| EnvError::Config("a vector env needs at least one environment".into()))?;
+        let first = envs.first().ok_or_else(|| {
+            EnvError::Config("a vector env needs at least one environment".into())
+        })?;
         for e in &envs[1..] {
             if e.observation_space() != first.observation_space()
                 || e.action_space() != first.action_space()
@@ -225,7 +225,14 @@ mod tests {
         v.step(&a).unwrap();
         let s = v.step(&a).unwrap();
         assert!(s.truncated[0] && !s.terminated[0]);
-        assert_eq!(s.episode[0], Some(EpisodeEnd { ret: 3.0, length: 3, stage: 0 }));
+        assert_eq!(
+            s.episode[0],
+            Some(EpisodeEnd {
+                ret: 3.0,
+                length: 3,
+                stage: 0
+            })
+        );
         let last = s.final_obs[0].clone().unwrap();
         // The new episode's first observation is a fresh reset state in (-0.05, 0.05).
         assert!(s.obs[0].iter().all(|x| x.abs() < 0.05));

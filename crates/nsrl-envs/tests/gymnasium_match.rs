@@ -16,7 +16,11 @@ use serde_json::Value;
 const DATA: &str = include_str!("data/classic_control.json");
 
 fn floats(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 #[test]
@@ -45,7 +49,10 @@ fn native_envs_match_gymnasium_trajectories() {
         let obs0 = env.set_state(&floats(&case["state"])).unwrap();
         let want0 = floats(&case["obs0"]);
         for (a, b) in obs0.iter().zip(&want0) {
-            assert!((*a as f64 - b).abs() <= 1e-6, "case {ci} ({id}) obs0 {obs0:?} vs {want0:?}");
+            assert!(
+                (*a as f64 - b).abs() <= 1e-6,
+                "case {ci} ({id}) obs0 {obs0:?} vs {want0:?}"
+            );
         }
         let n = case["actions"].as_array().unwrap().len();
         for t in 0..n {
@@ -73,12 +80,29 @@ fn native_envs_match_gymnasium_trajectories() {
                 case["rewards"][t].as_f64().unwrap(),
                 "case {ci} ({id}) step {t}: reward"
             );
-            assert_eq!(s.terminated, case["terminated"][t].as_bool().unwrap(), "case {ci} ({id}) step {t}: terminated");
-            assert_eq!(s.truncated, case["truncated"][t].as_bool().unwrap(), "case {ci} ({id}) step {t}: truncated");
+            assert_eq!(
+                s.terminated,
+                case["terminated"][t].as_bool().unwrap(),
+                "case {ci} ({id}) step {t}: terminated"
+            );
+            assert_eq!(
+                s.truncated,
+                case["truncated"][t].as_bool().unwrap(),
+                "case {ci} ({id}) step {t}: truncated"
+            );
         }
     }
-    for id in ["cartpole", "acrobot", "mountaincar", "mountaincar-continuous", "pendulum"] {
-        assert!(seen.get(id).copied().unwrap_or(0) >= 3, "{id}: fewer than 3 cases");
+    for id in [
+        "cartpole",
+        "acrobot",
+        "mountaincar",
+        "mountaincar-continuous",
+        "pendulum",
+    ] {
+        assert!(
+            seen.get(id).copied().unwrap_or(0) >= 3,
+            "{id}: fewer than 3 cases"
+        );
     }
     eprintln!("largest observation difference from Gymnasium: {max_err:e}");
 }

@@ -7,3 +7,6 @@
 pub mod matching;
 pub mod report;
 pub mod reward;
+
+pub use matching::{score, DetectionScore};
+pub use reward::{cumulative, episodes_to_recover, mean_after, mean_ci, per_episode_ci, MeanCi};

@@ -9,7 +9,8 @@
 //!   clarabel, with the infeasible fallbacks SPEC.md asks for.
 //! * [`gem`]: GEM's projection (dual QP with margin).
 //! * [`ewc`]: elastic weight consolidation with a diagonal Fisher.
-//! * [`restart`]: a fresh network at each change (seeds for it).
+//! * restart (a fresh network at each change) needs no code here: it is
+//!   `Ppo::reinit`, which derives each new initialisation from the run seed.
 //! * [`gram`]: the small dense algebra the solvers share.
 //!
 //! ```
@@ -26,7 +27,6 @@ pub mod darl;
 pub mod ewc;
 pub mod gem;
 pub mod gram;
-pub mod restart;
 
 /// Errors from adapters: malformed inputs (never an infeasible problem,
 /// which is an outcome).

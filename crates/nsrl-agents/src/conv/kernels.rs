@@ -177,8 +177,9 @@ pub(crate) fn im2col<T: Elem>(x: &[T], b0: usize, nb: usize, g: &Geom, cols: &mu
                             let start = lo + j - g.pad;
                             seg[lo..hi].copy_from_slice(&xr[start..start + hi - lo]);
                         } else {
-                            for (ox, v) in seg[lo..hi].iter_mut().enumerate() {
-                                *v = xr[(lo + ox) * g.stride + j - g.pad];
+                            let src = xr[lo * g.stride + j - g.pad..].iter().step_by(g.stride);
+                            for (v, s) in seg[lo..hi].iter_mut().zip(src) {
+                                *v = *s;
                             }
                         }
                     }
@@ -218,8 +219,9 @@ pub(crate) fn col2im<T: Elem>(cols: &[T], b0: usize, nb: usize, g: &Geom, x: &mu
                                 *d += *v;
                             }
                         } else {
-                            for (ox, v) in seg[lo..hi].iter().enumerate() {
-                                xr[(lo + ox) * g.stride + j - g.pad] += *v;
+                            let dst = xr[lo * g.stride + j - g.pad..].iter_mut().step_by(g.stride);
+                            for (d, v) in dst.zip(&seg[lo..hi]) {
+                                *d += *v;
                             }
                         }
                     }

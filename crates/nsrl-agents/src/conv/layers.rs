@@ -59,6 +59,14 @@ fn torch_uniform(fan_in: usize) -> Init {
     Init::Uniform { lo: -bound, up: bound }
 }
 
+/// candle's own per-channel bias add (the baseline path).
+fn candle_bias(y: Tensor, bias: Option<&Tensor>) -> Result<Tensor> {
+    match bias {
+        None => Ok(y),
+        Some(b) => y.broadcast_add(&b.reshape((1, b.dim(0)?, 1, 1))?),
+    }
+}
+
 /// A 2-D convolution layer: weight `(out, in, k, k)`, optional bias `(out)`.
 #[derive(Clone, Debug)]
 pub struct Conv2d {
@@ -116,7 +124,7 @@ impl Module for Conv2d {
             ConvImpl::Auto => super::conv2d(x, &self.weight, self.bias.as_ref(), stride, padding),
             ConvImpl::Candle => {
                 let y = x.conv2d(&self.weight, padding, stride, 1, 1)?;
-                super::add_bias(y, self.bias.as_ref(), self.weight.dim(0)?)
+                candle_bias(y, self.bias.as_ref())
             }
         }
     }
@@ -192,7 +200,7 @@ impl Module for ConvTranspose2d {
             ),
             ConvImpl::Candle => {
                 let y = x.conv_transpose2d(&self.weight, padding, output_padding, stride, 1)?;
-                super::add_bias(y, self.bias.as_ref(), self.weight.dim(1)?)
+                candle_bias(y, self.bias.as_ref())
             }
         }
     }

@@ -152,7 +152,11 @@ fn add_bias(y: Tensor, bias: Option<&Tensor>, o: usize) -> Result<Tensor> {
             if b.dims() != [o] {
                 bail!("conv: bias must have shape [{o}], got {:?}", b.dims());
             }
-            y.broadcast_add(&b.reshape((1, o, 1, 1))?)
+            if y.device().is_cpu() {
+                op::BiasAdd::apply(&y, b)
+            } else {
+                y.broadcast_add(&b.reshape((1, o, 1, 1))?)
+            }
         }
     }
 }

@@ -16,7 +16,87 @@
 //! (`g` is the incoming gradient of the op's result.)
 
 use super::kernels::{conv_bwd_input, conv_bwd_weight, conv_fwd, Elem, Geom};
+use candle_core::backend::BackendStorage;
 use candle_core::{bail, CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
+
+/// Adds a per-channel bias `(o)` to a `(b, o, h, w)` tensor.
+///
+/// candle's own `broadcast_add` would do, but its backward reduces the
+/// gradient over dims (0, 2, 3) with a strided reduction that took 21 ms for a
+/// 64×16×32×40 gradient (more than the whole convolution); this op's backward
+/// sums over the contiguous last axis first.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BiasAdd;
+
+impl BiasAdd {
+    /// `y + bias` broadcast over batch and space, with autograd.
+    pub fn apply(y: &Tensor, bias: &Tensor) -> Result<Tensor> {
+        y.contiguous()?.apply_op2(&bias.contiguous()?, BiasAdd)
+    }
+
+    fn run<T: Elem>(y: &[T], ly: &Layout, b: &[T], lb: &Layout) -> Result<Vec<T>> {
+        let y = contiguous_slice(y, ly)?;
+        let b = contiguous_slice(b, lb)?;
+        let d = ly.dims();
+        if d.len() != 4 || lb.dims() != [d[1]] {
+            bail!("nsrl bias add: shapes {d:?} and {:?} do not match", lb.dims());
+        }
+        let l = d[2] * d[3];
+        let mut out = y.to_vec();
+        for (i, chunk) in out.chunks_mut(l.max(1)).enumerate() {
+            let v = b[i % d[1]];
+            for o in chunk {
+                *o += v;
+            }
+        }
+        Ok(out)
+    }
+}
+
+impl CustomOp2 for BiasAdd {
+    fn name(&self) -> &'static str {
+        "nsrl-bias-add"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let shape = l1.shape().clone();
+        match (s1, s2) {
+            (CpuStorage::F32(a), CpuStorage::F32(b)) => {
+                Ok((CpuStorage::F32(Self::run(a, l1, b, l2)?), shape))
+            }
+            (CpuStorage::F64(a), CpuStorage::F64(b)) => {
+                Ok((CpuStorage::F64(Self::run(a, l1, b, l2)?), shape))
+            }
+            _ => bail!(
+                "nsrl bias add: arguments must both be f32 or both f64, got {:?} and {:?}",
+                s1.dtype(),
+                s2.dtype()
+            ),
+        }
+    }
+
+    fn bwd(
+        &self,
+        y: &Tensor,
+        bias: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let (b, o, h, w) = grad.dims4()?;
+        let gb = if bias.track_op() {
+            Some(grad.contiguous()?.reshape((b, o, h * w))?.sum(2)?.sum(0)?)
+        } else {
+            None
+        };
+        Ok((y.track_op().then(|| grad.clone()), gb))
+    }
+}
 
 /// Which of the three convolution products an op computes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -125,20 +205,21 @@ impl CustomOp2 for ConvOp {
         _res: &Tensor,
         grad: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let (g1, g2) = match self.kind {
-            Kind::Fwd => (
-                self.with(Kind::BwdInput).apply(grad, arg2)?,
-                self.with(Kind::BwdWeight).apply(arg1, grad)?,
-            ),
-            Kind::BwdInput => (
-                self.with(Kind::Fwd).apply(grad, arg2)?,
-                self.with(Kind::BwdWeight).apply(grad, arg1)?,
-            ),
-            Kind::BwdWeight => (
-                self.with(Kind::BwdInput).apply(arg2, grad)?,
-                self.with(Kind::Fwd).apply(arg1, grad)?,
-            ),
+        // Only differentiate with respect to arguments that need it (an input
+        // image usually does not; candle asks for both).
+        let (need1, need2) = (arg1.track_op(), arg2.track_op());
+        let (k1, k2) = match self.kind {
+            Kind::Fwd => (Kind::BwdInput, Kind::BwdWeight),
+            Kind::BwdInput => (Kind::Fwd, Kind::BwdWeight),
+            Kind::BwdWeight => (Kind::BwdInput, Kind::Fwd),
         };
-        Ok((Some(g1), Some(g2)))
+        let (a1, b1, a2, b2) = match self.kind {
+            Kind::Fwd => (grad, arg2, arg1, grad),
+            Kind::BwdInput => (grad, arg2, grad, arg1),
+            Kind::BwdWeight => (arg2, grad, arg1, grad),
+        };
+        let g1 = if need1 { Some(self.with(k1).apply(a1, b1)?) } else { None };
+        let g2 = if need2 { Some(self.with(k2).apply(a2, b2)?) } else { None };
+        Ok((g1, g2))
     }
 }

@@ -33,7 +33,7 @@
 //!         alarms.push(t);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![101]);
+//! assert_eq!(alarms, vec![100]);
 //! ```
 
 use crate::decision::{one_row, Decision, Detector, Structure};

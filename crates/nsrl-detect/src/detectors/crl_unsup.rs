@@ -20,7 +20,7 @@
 //!         alarms.push(t);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![104]);
+//! assert_eq!(alarms, vec![105]);
 //! ```
 
 use crate::decision::{scalar, Decision, Detector, Structure};

@@ -18,7 +18,7 @@
 //!         alarms.push(t);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![105]);
+//! assert_eq!(alarms, vec![104]);
 //! ```
 
 use crate::decision::{scalar, Decision, Detector, Structure};

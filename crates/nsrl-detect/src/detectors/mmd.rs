@@ -27,7 +27,9 @@
 //!         alarms.push(ep);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![20]);
+//! // Permuting whole episodes, 5 + 5 groups give p ≥ 2/252 only when all 5
+//! // recent episodes are shifted: the first alarm is at episode 24.
+//! assert_eq!(alarms, vec![24]);
 //! ```
 
 use crate::decision::{Decision, Detector, Structure};

@@ -32,4 +32,5 @@ pub mod page_hinkley;
 pub mod perm_kl;
 pub mod policy_distance;
 pub mod surprise_welch;
+mod two_window;
 pub mod wmmd;

@@ -5,9 +5,15 @@
 //! `min_instances` values were seen; the detector resets itself at the next
 //! update after a drift.
 //!
-//! Defaults are river's (min_instances 30, δ 0.005, λ 50, α 1 − 1e-4,
-//! mode both); alarm indices agree with river 0.27 on committed streams
-//! (`tests/data/river_streams.json`).
+//! [`PageHinkleyConfig::river`] gives river's defaults (min_instances 30,
+//! δ 0.005, λ 50, α 1 − 1e-4, mode both), with which the alarm indices
+//! agree with river 0.27 on committed streams
+//! (`tests/data/river_streams.json`). Those defaults are not quiet on a
+//! standardised stream: on N(0, 1) noise river's detector alarms after
+//! about 900 values (the `gauss-shift` stream there alarms at 924 of a
+//! stationary stretch of 1500), because with δ ≪ σ the sums wander like a
+//! random walk. nsrl's defaults are for a standardised stream: δ 0.5 (half
+//! a 1σ shift, Page's classical allowance) and λ 10.
 //!
 //! ```
 //! use nsrl_detect::detectors::page_hinkley::PageHinkleyConfig;
@@ -58,8 +64,8 @@ impl Default for PageHinkleyConfig {
     fn default() -> Self {
         Self {
             min_instances: 30,
-            delta: 0.005,
-            threshold: 50.0,
+            delta: 0.5,
+            threshold: 10.0,
             alpha: 1.0 - 0.0001,
             mode: Mode::Both,
         }
@@ -67,6 +73,15 @@ impl Default for PageHinkleyConfig {
 }
 
 impl PageHinkleyConfig {
+    /// river's defaults: min_instances 30, δ 0.005, λ 50, α 1 − 1e-4, both.
+    pub fn river() -> Self {
+        Self {
+            delta: 0.005,
+            threshold: 50.0,
+            ..Self::default()
+        }
+    }
+
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
         if self.min_instances < 1 {

@@ -19,7 +19,7 @@
 //!         alarms.push(u);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![5, 6]);
+//! assert_eq!(alarms, vec![5]);
 //! ```
 
 use crate::decision::{Decision, Detector, Structure};

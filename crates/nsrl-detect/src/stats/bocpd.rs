@@ -20,7 +20,7 @@
 //!     b.update(&[if t < 30 { 0.0 } else { 5.0 }]);
 //! }
 //! // 30 points after the jump the MAP run length counts them.
-//! assert_eq!(b.map_run_length(), 29);
+//! assert_eq!(b.map_run_length(), 30);
 //! ```
 
 use serde::{Deserialize, Serialize};

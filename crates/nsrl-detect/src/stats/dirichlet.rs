@@ -8,12 +8,11 @@
 //! y_i = exp(x_i) / (1 + Σ_j exp(x_j)), with 1 − Σ y appended.
 //!
 //! The MLE depends on a segment only through its length and the mean of
-//! ln y_k, so prefix sums make every split O(d · iterations). The MLE is
-//! Minka's fixed point α_k ← ψ⁻¹(ψ(Σα) + mean ln y_k) (Minka 2000, Eq. 9),
-//! run to a relative change below 1e-13.
+//! ln y_k, so prefix sums make every split O(d · iterations); the MLE is
+//! [`dirichlet_mle`].
 
 use crate::error::{DetectError, Result};
-use statrs::function::gamma::{digamma, inv_digamma, ln_gamma};
+use statrs::function::gamma::{digamma, ln_gamma};
 
 /// Inverse additive-log-ratio: a point of R^d to a composition in the
 /// d-simplex (d + 1 parts, each > 0, summing to 1). Computed stably by
@@ -27,20 +26,72 @@ pub fn inverse_alr(x: &[f64]) -> Vec<f64> {
     y
 }
 
+/// Trigamma ψ′(x) for x > 0: recurrence up to x ≥ 10, then the asymptotic
+/// series (relative error below 1e-12).
+pub fn trigamma(x: f64) -> f64 {
+    let mut x = x;
+    let mut r = 0.0;
+    while x < 10.0 {
+        r += 1.0 / (x * x);
+        x += 1.0;
+    }
+    let f = 1.0 / (x * x);
+    r + 1.0 / x + f / 2.0 + f / x * (1.0 / 6.0 - f * (1.0 / 30.0 - f * (1.0 / 42.0 - f / 30.0)))
+}
+
+/// Inverse digamma by Newton's method from Minka's starting point (statrs'
+/// `inv_digamma` bisects, which is ~10× slower; this is called in every
+/// permutation of ODCP).
+pub fn inverse_digamma(y: f64) -> f64 {
+    let mut x = if y >= -2.22 {
+        y.exp() + 0.5
+    } else {
+        -1.0 / (y + 0.577_215_664_901_532_9)
+    };
+    for _ in 0..8 {
+        x -= (digamma(x) - y) / trigamma(x);
+    }
+    x
+}
+
 /// Maximum-likelihood Dirichlet parameters from the mean log-composition
-/// `mean_log` (length K).
+/// `mean_log` (length K): Newton's method with the diagonal-plus-rank-one
+/// Hessian (Minka 2000, §1), falling back to the fixed point
+/// α_k ← ψ⁻¹(ψ(Σα) + mean ln y_k) whenever a step would leave α > 0; stops
+/// at a relative change below 1e-13.
 pub fn dirichlet_mle(mean_log: &[f64]) -> Vec<f64> {
-    // Start from α = 1 scaled by a moment guess of the precision.
-    let mut alpha = vec![1.0; mean_log.len()];
-    for _ in 0..10_000 {
+    let k = mean_log.len();
+    let mut alpha = vec![1.0; k];
+    let mut next = vec![0.0; k];
+    for _ in 0..500 {
         let s: f64 = alpha.iter().sum();
         let ps = digamma(s);
-        let mut change = 0.0f64;
-        for (a, &ml) in alpha.iter_mut().zip(mean_log) {
-            let new = inv_digamma(ps + ml);
-            change = change.max(((new - *a) / *a).abs());
-            *a = new;
+        let z = trigamma(s);
+        let mut sum_gq = 0.0;
+        let mut sum_1q = 0.0;
+        let g: Vec<f64> = (0..k).map(|i| ps - digamma(alpha[i]) + mean_log[i]).collect();
+        let q: Vec<f64> = alpha.iter().map(|a| -trigamma(*a)).collect();
+        for i in 0..k {
+            sum_gq += g[i] / q[i];
+            sum_1q += 1.0 / q[i];
         }
+        let b = sum_gq / (1.0 / z + sum_1q);
+        let mut ok = true;
+        for i in 0..k {
+            next[i] = alpha[i] - (g[i] - b) / q[i];
+            if !(next[i] > 0.0 && next[i].is_finite()) {
+                ok = false;
+            }
+        }
+        if !ok {
+            for i in 0..k {
+                next[i] = inverse_digamma(ps + mean_log[i]);
+            }
+        }
+        let change = (0..k)
+            .map(|i| ((next[i] - alpha[i]) / alpha[i]).abs())
+            .fold(0.0, f64::max);
+        alpha.copy_from_slice(&next);
         if change < 1e-13 {
             break;
         }

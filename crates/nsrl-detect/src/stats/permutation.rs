@@ -49,7 +49,7 @@ fn units(n_a: usize, n_b: usize, groups: Option<Groups<'_>>) -> Result<(Vec<Vec<
                     g.b.len()
                 )));
             }
-            let mut out = Vec::new();
+            let mut out: Vec<Vec<usize>> = Vec::new();
             for (offset, labels) in [(0usize, g.a), (n_a, g.b)] {
                 let mut seen: Vec<(i64, usize)> = Vec::new();
                 for (i, &l) in labels.iter().enumerate() {

@@ -10,8 +10,9 @@
 //! use nsrl_detect::stats::welch::welch;
 //! let r = welch(&[1.0, 2.0, 3.0, 4.0], &[2.0, 4.0, 6.0, 8.0, 10.0]).unwrap();
 //! // scipy.stats.ttest_ind([1,2,3,4],[2,4,6,8,10],equal_var=False)
-//! // -> statistic -2.1693045781865616, pvalue 0.07812437...
-//! assert!((r.statistic + 2.1693045781865616).abs() < 1e-12);
+//! // -> statistic -2.2514363231593695, pvalue 0.06913359319239237, df 5.5208
+//! assert!((r.statistic + 2.2514363231593695).abs() < 1e-12);
+//! assert!((r.p_value - 0.06913359319239237).abs() < 1e-12);
 //! ```
 
 use crate::error::{DetectError, Result};

@@ -13,21 +13,61 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 
-use super::{check_action, check_finite, check_state, reseed, Phase};
+use super::{check_action, check_finite, check_state, pow2, reseed, Phase};
 use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
 /// The hidden parameters of Acrobot, in the order of [`Acrobot::param_values`].
 pub const PARAMS: [ParamSpec; 8] = [
-    ParamSpec { name: "link_length_1", min: 0.01, max: 10.0, doc: "length of link 1, m (1.0)" },
-    ParamSpec { name: "link_mass_1", min: 0.01, max: 100.0, doc: "mass of link 1, kg (1.0)" },
-    ParamSpec { name: "link_mass_2", min: 0.01, max: 100.0, doc: "mass of link 2, kg (1.0)" },
-    ParamSpec { name: "link_com_pos_1", min: 0.0, max: 10.0, doc: "centre of mass of link 1, m (0.5)" },
-    ParamSpec { name: "link_com_pos_2", min: 0.0, max: 10.0, doc: "centre of mass of link 2, m (0.5)" },
-    ParamSpec { name: "link_moi", min: 0.01, max: 100.0, doc: "moment of inertia of both links (1.0)" },
-    ParamSpec { name: "gravity", min: 0.0, max: 100.0, doc: "gravitational acceleration, m/s^2 (9.8)" },
-    ParamSpec { name: "dt", min: 0.001, max: 1.0, doc: "seconds per step (0.2)" },
+    ParamSpec {
+        name: "link_length_1",
+        min: 0.01,
+        max: 10.0,
+        doc: "length of link 1, m (1.0)",
+    },
+    ParamSpec {
+        name: "link_mass_1",
+        min: 0.01,
+        max: 100.0,
+        doc: "mass of link 1, kg (1.0)",
+    },
+    ParamSpec {
+        name: "link_mass_2",
+        min: 0.01,
+        max: 100.0,
+        doc: "mass of link 2, kg (1.0)",
+    },
+    ParamSpec {
+        name: "link_com_pos_1",
+        min: 0.0,
+        max: 10.0,
+        doc: "centre of mass of link 1, m (0.5)",
+    },
+    ParamSpec {
+        name: "link_com_pos_2",
+        min: 0.0,
+        max: 10.0,
+        doc: "centre of mass of link 2, m (0.5)",
+    },
+    ParamSpec {
+        name: "link_moi",
+        min: 0.01,
+        max: 100.0,
+        doc: "moment of inertia of both links (1.0)",
+    },
+    ParamSpec {
+        name: "gravity",
+        min: 0.0,
+        max: 100.0,
+        doc: "gravitational acceleration, m/s^2 (9.8)",
+    },
+    ParamSpec {
+        name: "dt",
+        min: 0.001,
+        max: 1.0,
+        doc: "seconds per step (0.2)",
+    },
 ];
 
 /// Bound on the angular velocity of link 1 (4π).
@@ -71,25 +111,22 @@ impl Acrobot {
         self.state
     }
 
-    /// Gymnasium's `_dsdt` (book version), same operation order.
+    /// Gymnasium's `_dsdt` (book version), same operation order, `**2` as `pow`.
     fn dsdt(&self, s: &[f64; 5]) -> [f64; 5] {
         let [l1, m1, m2, lc1, lc2, moi, g, _] = self.p;
         let (i1, i2) = (moi, moi);
         let a = s[4];
         let (theta1, theta2, dtheta1, dtheta2) = (s[0], s[1], s[2], s[3]);
-        let d1 = m1 * (lc1 * lc1)
-            + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * theta2.cos())
-            + i1
-            + i2;
-        let d2 = m2 * (lc2 * lc2 + l1 * lc2 * theta2.cos()) + i2;
+        let d1 =
+            m1 * pow2(lc1) + m2 * (pow2(l1) + pow2(lc2) + 2.0 * l1 * lc2 * theta2.cos()) + i1 + i2;
+        let d2 = m2 * (pow2(lc2) + l1 * lc2 * theta2.cos()) + i2;
         let phi2 = m2 * lc2 * g * (theta1 + theta2 - PI / 2.0).cos();
-        let phi1 = -m2 * l1 * lc2 * (dtheta2 * dtheta2) * theta2.sin()
+        let phi1 = -m2 * l1 * lc2 * pow2(dtheta2) * theta2.sin()
             - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * theta2.sin()
             + (m1 * lc1 + m2 * l1) * g * (theta1 - PI / 2.0).cos()
             + phi2;
-        let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * (dtheta1 * dtheta1) * theta2.sin()
-            - phi2)
-            / (m2 * (lc2 * lc2) + i2 - (d2 * d2) / d1);
+        let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * pow2(dtheta1) * theta2.sin() - phi2)
+            / (m2 * pow2(lc2) + i2 - pow2(d2) / d1);
         let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
         [dtheta1, dtheta2, ddtheta1, ddtheta2, 0.0]
     }
@@ -166,8 +203,8 @@ impl Env for Acrobot {
         let mut ns = self.rk4([s[0], s[1], s[2], s[3], AVAIL_TORQUE[a]]);
         ns[0] = wrap(ns[0], -PI, PI);
         ns[1] = wrap(ns[1], -PI, PI);
-        ns[2] = ns[2].max(-MAX_VEL_1).min(MAX_VEL_1);
-        ns[3] = ns[3].max(-MAX_VEL_2).min(MAX_VEL_2);
+        ns[2] = ns[2].clamp(-MAX_VEL_1, MAX_VEL_1);
+        ns[3] = ns[3].clamp(-MAX_VEL_2, MAX_VEL_2);
         self.state = ns;
         let terminated = -ns[0].cos() - (ns[1] + ns[0]).cos() > 1.0;
         let reward = if terminated { 0.0 } else { -1.0 };

@@ -32,13 +32,48 @@ use crate::space::Space;
 
 /// The hidden parameters of CartPole, in the order of [`CartPole::param_values`].
 pub const PARAMS: [ParamSpec; 7] = [
-    ParamSpec { name: "gravity", min: 0.0, max: 100.0, doc: "gravitational acceleration, m/s^2 (9.8)" },
-    ParamSpec { name: "masscart", min: 0.01, max: 100.0, doc: "cart mass, kg (1.0)" },
-    ParamSpec { name: "masspole", min: 0.001, max: 100.0, doc: "pole mass, kg (0.1)" },
-    ParamSpec { name: "length", min: 0.01, max: 10.0, doc: "half the pole's length, m (0.5)" },
-    ParamSpec { name: "force_mag", min: 0.0, max: 1000.0, doc: "push force, N (10.0)" },
-    ParamSpec { name: "tau", min: 0.0001, max: 0.1, doc: "seconds per step (0.02)" },
-    ParamSpec { name: "velocity_noise_std", min: 0.0, max: 10.0, doc: "std of Gaussian noise added to x_dot and theta_dot after each step (0)" },
+    ParamSpec {
+        name: "gravity",
+        min: 0.0,
+        max: 100.0,
+        doc: "gravitational acceleration, m/s^2 (9.8)",
+    },
+    ParamSpec {
+        name: "masscart",
+        min: 0.01,
+        max: 100.0,
+        doc: "cart mass, kg (1.0)",
+    },
+    ParamSpec {
+        name: "masspole",
+        min: 0.001,
+        max: 100.0,
+        doc: "pole mass, kg (0.1)",
+    },
+    ParamSpec {
+        name: "length",
+        min: 0.01,
+        max: 10.0,
+        doc: "half the pole's length, m (0.5)",
+    },
+    ParamSpec {
+        name: "force_mag",
+        min: 0.0,
+        max: 1000.0,
+        doc: "push force, N (10.0)",
+    },
+    ParamSpec {
+        name: "tau",
+        min: 0.0001,
+        max: 0.1,
+        doc: "seconds per step (0.02)",
+    },
+    ParamSpec {
+        name: "velocity_noise_std",
+        min: 0.0,
+        max: 10.0,
+        doc: "std of Gaussian noise added to x_dot and theta_dot after each step (0)",
+    },
 ];
 
 /// Pole angle at which the episode terminates: 12° in radians, computed as
@@ -158,11 +193,10 @@ impl Env for CartPole {
         let costheta = theta.cos();
         let sintheta = theta.sin();
         // Same operation order as Gymnasium's `step`.
-        let temp = (force + self.polemass_length * (theta_dot * theta_dot) * sintheta)
-            / self.total_mass;
+        let temp =
+            (force + self.polemass_length * (theta_dot * theta_dot) * sintheta) / self.total_mass;
         let thetaacc = (self.gravity * sintheta - costheta * temp)
-            / (self.length
-                * (4.0 / 3.0 - self.masspole * (costheta * costheta) / self.total_mass));
+            / (self.length * (4.0 / 3.0 - self.masspole * (costheta * costheta) / self.total_mass));
         let xacc = temp - self.polemass_length * thetaacc * costheta / self.total_mass;
         x += self.tau * x_dot;
         x_dot += self.tau * xacc;
@@ -175,10 +209,8 @@ impl Env for CartPole {
             theta_dot += self.velocity_noise_std * n2;
         }
         self.state = [x, x_dot, theta, theta_dot];
-        let terminated = x < -X_THRESHOLD
-            || x > X_THRESHOLD
-            || theta < -THETA_THRESHOLD
-            || theta > THETA_THRESHOLD;
+        let terminated = !(-X_THRESHOLD..=X_THRESHOLD).contains(&x)
+            || !(-THETA_THRESHOLD..=THETA_THRESHOLD).contains(&theta);
         if terminated {
             self.phase = Phase::Done;
         }
@@ -268,6 +300,9 @@ mod tests {
         let s0 = a.state();
         let mut b = CartPole::new(0);
         b.set_state(&s0).unwrap();
-        assert_eq!(a.step(&Action::Discrete(0)).unwrap().obs, b.step(&Action::Discrete(0)).unwrap().obs);
+        assert_eq!(
+            a.step(&Action::Discrete(0)).unwrap().obs,
+            b.step(&Action::Discrete(0)).unwrap().obs
+        );
     }
 }

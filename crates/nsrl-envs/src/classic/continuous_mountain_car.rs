@@ -17,15 +17,25 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::{check_action, check_finite, check_state, reseed, Phase};
+use super::{check_action, check_finite, check_state, pow2, reseed, Phase};
 use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
 /// The hidden parameters, in the order of [`ContinuousMountainCar::param_values`].
 pub const PARAMS: [ParamSpec; 2] = [
-    ParamSpec { name: "power", min: 0.0, max: 0.01, doc: "acceleration per unit force (0.0015)" },
-    ParamSpec { name: "gravity", min: 0.0, max: 0.01, doc: "gravity term of the slope (0.0025)" },
+    ParamSpec {
+        name: "power",
+        min: 0.0,
+        max: 0.01,
+        doc: "acceleration per unit force (0.0015)",
+    },
+    ParamSpec {
+        name: "gravity",
+        min: 0.0,
+        max: 0.01,
+        doc: "gravity term of the slope (0.0025)",
+    },
 ];
 
 const MIN_POSITION: f64 = -1.2;
@@ -143,8 +153,8 @@ impl Env for ContinuousMountainCar {
             position >= GOAL_POSITION && velocity >= 0.0
         };
         let mut reward = if terminated { 100.0 } else { 0.0 };
-        reward -= (a as f64) * (a as f64) * 0.1;
-        // Gymnasium stores `np.array([position, velocity], dtype=np.float32)`.
+        reward -= pow2(a as f64) * 0.1; // math.pow(action[0], 2) * 0.1
+                                        // Gymnasium stores `np.array([position, velocity], dtype=np.float32)`.
         self.state = [position as f32 as f64, velocity as f32 as f64];
         self.state_is_f32 = true;
         if terminated {

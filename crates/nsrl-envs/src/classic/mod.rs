@@ -94,3 +94,17 @@ pub(crate) fn check_finite(env: &str, obs: &[f32], reward: f64) -> Result<(), En
     }
     Ok(())
 }
+
+/// `x ** 2` as Python floats and NumPy `float64` scalars compute it: C's
+/// `pow(x, 2.0)`, which glibc does not always round like `x * x` (e.g.
+/// x = −0.5561531986757551: pow gives …739, x·x gives …7393). The exponent
+/// is hidden from the optimiser, which would otherwise rewrite the call as
+/// a multiplication.
+pub(crate) fn pow2(x: f64) -> f64 {
+    x.powf(std::hint::black_box(2.0))
+}
+
+/// `x ** 2` for a NumPy `float32` scalar: C's `powf(x, 2.0f)`.
+pub(crate) fn pow2_f32(x: f32) -> f32 {
+    x.powf(std::hint::black_box(2.0f32))
+}

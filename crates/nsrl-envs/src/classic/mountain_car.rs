@@ -15,8 +15,18 @@ use crate::space::Space;
 
 /// The hidden parameters of MountainCar, in the order of [`MountainCar::param_values`].
 pub const PARAMS: [ParamSpec; 2] = [
-    ParamSpec { name: "force", min: 0.0, max: 0.01, doc: "acceleration per push (0.001)" },
-    ParamSpec { name: "gravity", min: 0.0, max: 0.01, doc: "gravity term of the slope (0.0025)" },
+    ParamSpec {
+        name: "force",
+        min: 0.0,
+        max: 0.01,
+        doc: "acceleration per push (0.001)",
+    },
+    ParamSpec {
+        name: "gravity",
+        min: 0.0,
+        max: 0.01,
+        doc: "gravity term of the slope (0.0025)",
+    },
 ];
 
 /// Leftmost position.

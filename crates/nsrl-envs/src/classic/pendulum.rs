@@ -4,7 +4,8 @@
 //! terminates. The 200-step limit is the registry's.
 //!
 //! Gymnasium keeps the torque `u` as `float32`, so NumPy 2 evaluates
-//! `0.001·u²` and `3/(m·l²)·u` in `f32`; this environment does the same.
+//! `0.001·u²` and `3/(m·l²)·u` in `f32`, and squares with C's `pow`; this
+//! environment does the same, so rewards match Gymnasium's bit for bit.
 //!
 //! Hidden parameters: `gravity` (Gymnasium's `g`, 10), `mass` (`m`, 1),
 //! `length` (`l`, 1) and `dt` (0.05).
@@ -13,17 +14,37 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 
-use super::{check_action, check_finite, check_state, reseed, Phase};
+use super::{check_action, check_finite, check_state, pow2, pow2_f32, reseed, Phase};
 use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
 /// The hidden parameters, in the order of [`Pendulum::param_values`].
 pub const PARAMS: [ParamSpec; 4] = [
-    ParamSpec { name: "gravity", min: 0.0, max: 100.0, doc: "gravitational acceleration, m/s^2 (10.0)" },
-    ParamSpec { name: "mass", min: 0.01, max: 100.0, doc: "pendulum mass, kg (1.0)" },
-    ParamSpec { name: "length", min: 0.01, max: 100.0, doc: "pendulum length, m (1.0)" },
-    ParamSpec { name: "dt", min: 0.001, max: 1.0, doc: "seconds per step (0.05)" },
+    ParamSpec {
+        name: "gravity",
+        min: 0.0,
+        max: 100.0,
+        doc: "gravitational acceleration, m/s^2 (10.0)",
+    },
+    ParamSpec {
+        name: "mass",
+        min: 0.01,
+        max: 100.0,
+        doc: "pendulum mass, kg (1.0)",
+    },
+    ParamSpec {
+        name: "length",
+        min: 0.01,
+        max: 100.0,
+        doc: "pendulum length, m (1.0)",
+    },
+    ParamSpec {
+        name: "dt",
+        min: 0.001,
+        max: 1.0,
+        doc: "seconds per step (0.05)",
+    },
 ];
 
 const MAX_SPEED: f64 = 8.0;
@@ -87,7 +108,10 @@ impl Env for Pendulum {
     }
     fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
         reseed(&mut self.rng, seed);
-        self.state = [self.rng.random_range(-PI..PI), self.rng.random_range(-1.0..1.0)];
+        self.state = [
+            self.rng.random_range(-PI..PI),
+            self.rng.random_range(-1.0..1.0),
+        ];
         self.phase = Phase::Running;
         Ok((self.obs(), Info::default()))
     }
@@ -101,8 +125,8 @@ impl Env for Pendulum {
         let [g, m, l, dt] = self.p;
         let [th, thdot] = self.state;
         let an = angle_normalize(th);
-        let costs = an * an + 0.1 * (thdot * thdot) + (0.001f32 * (u * u)) as f64;
-        let torque_term = (3.0 / (m * (l * l))) as f32 * u;
+        let costs = pow2(an) + 0.1 * pow2(thdot) + (0.001f32 * pow2_f32(u)) as f64;
+        let torque_term = (3.0 / (m * pow2(l))) as f32 * u;
         let newthdot = thdot + (3.0 * g / (2.0 * l) * th.sin() + torque_term as f64) * dt;
         let newthdot = newthdot.clamp(-MAX_SPEED, MAX_SPEED);
         let newth = th + newthdot * dt;

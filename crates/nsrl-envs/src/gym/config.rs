@@ -75,7 +75,9 @@ impl GymConfig {
                 ))
             })?;
             if k.is_empty() {
-                return Err(EnvError::Config(format!("gym id argument '{pair}' has no key")));
+                return Err(EnvError::Config(format!(
+                    "gym id argument '{pair}' has no key"
+                )));
             }
             let value = match v {
                 "True" => Value::Bool(true),
@@ -118,7 +120,11 @@ impl GymConfig {
     pub fn python_path(&self) -> String {
         self.python_path
             .clone()
-            .or_else(|| std::env::var("NSRL_GYM_PYTHONPATH").ok().filter(|s| !s.is_empty()))
+            .or_else(|| {
+                std::env::var("NSRL_GYM_PYTHONPATH")
+                    .ok()
+                    .filter(|s| !s.is_empty())
+            })
             .unwrap_or_else(|| DEFAULT_PYTHON_PATH.to_string())
     }
 }
@@ -129,8 +135,9 @@ mod tests {
 
     #[test]
     fn parses_ids_with_keyword_arguments() {
-        let c = GymConfig::parse("LunarLander-v3?enable_wind=True&wind_power=5&render_mode=rgb_array")
-            .unwrap();
+        let c =
+            GymConfig::parse("LunarLander-v3?enable_wind=True&wind_power=5&render_mode=rgb_array")
+                .unwrap();
         assert_eq!(c.id, "LunarLander-v3");
         assert_eq!(c.kwargs["enable_wind"], Value::Bool(true));
         assert_eq!(c.kwargs["wind_power"], serde_json::json!(5));

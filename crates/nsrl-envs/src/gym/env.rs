@@ -72,7 +72,11 @@ impl GymEnv {
 }
 
 /// Sends `MAKE` for `n` copies and decodes the answer.
-pub(crate) fn make_in(worker: &mut Worker, cfg: &GymConfig, n: usize) -> Result<MadeInfo, EnvError> {
+pub(crate) fn make_in(
+    worker: &mut Worker,
+    cfg: &GymConfig,
+    n: usize,
+) -> Result<MadeInfo, EnvError> {
     let body = serde_json::json!({"id": cfg.id, "kwargs": cfg.kwargs, "num_envs": n}).to_string();
     let a = worker.request(op::MAKE, body.as_bytes(), b'O')?;
     let v: serde_json::Value = serde_json::from_slice(&a[1..])
@@ -87,8 +91,10 @@ pub(crate) fn check_param(
     name: &str,
     value: f64,
 ) -> Result<usize, EnvError> {
-    let i = params.iter().position(|p| p.name == name).ok_or_else(|| {
-        EnvError::UnknownParam {
+    let i = params
+        .iter()
+        .position(|p| p.name == name)
+        .ok_or_else(|| EnvError::UnknownParam {
             env: env.to_string(),
             name: name.to_string(),
             allowed: params
@@ -96,8 +102,7 @@ pub(crate) fn check_param(
                 .map(|p| format!("{} [{}, {}]", p.name, p.min, p.max))
                 .collect::<Vec<_>>()
                 .join(", "),
-        }
-    })?;
+        })?;
     let p = &params[i];
     if !(value.is_finite() && value >= p.min && value <= p.max) {
         return Err(EnvError::ParamOutOfRange {

@@ -45,6 +45,7 @@
 //! assert!(!step.terminated);
 //! ```
 
+mod bench;
 mod config;
 mod env;
 mod presets;
@@ -52,6 +53,7 @@ mod protocol;
 mod vector;
 mod worker;
 
+pub use bench::{bench, BridgeBench};
 pub use config::{GymConfig, DEFAULT_PYTHON_PATH, DEFAULT_TIMEOUT_S};
 pub use env::GymEnv;
 pub use presets::{preset, PRESETS};

@@ -60,7 +60,9 @@ pub fn preset(id: &str) -> Result<Option<(GymConfig, Schedule)>, EnvError> {
         ),
         "minigrid-ns" => (
             "nsrl_gym/MiniGridNS-v0",
-            (0..3).map(|k| Stage::new(&[("layout", k as f64)])).collect(),
+            (0..3)
+                .map(|k| Stage::new(&[("layout", k as f64)]))
+                .collect(),
             vec![15_000, 30_000],
             45_000,
         ),
@@ -81,7 +83,10 @@ pub fn preset(id: &str) -> Result<Option<(GymConfig, Schedule)>, EnvError> {
         None => gym_id.to_string(),
     };
     let cfg = GymConfig::parse(&spec)?;
-    Ok(Some((cfg, Schedule::episodes(stages, change_points, Some(total)))))
+    Ok(Some((
+        cfg,
+        Schedule::episodes(stages, change_points, Some(total)),
+    )))
 }
 
 #[cfg(test)]

@@ -102,7 +102,10 @@ fn bounds(v: &Value, n: usize) -> Result<Vec<f32>, EnvError> {
 
 /// Decodes a space description (`{"kind": ...}`) sent by the worker.
 pub(crate) fn space_from_json(v: &Value) -> Result<Space, EnvError> {
-    let kind = v.get("kind").and_then(Value::as_str).ok_or_else(|| bad("space kind"))?;
+    let kind = v
+        .get("kind")
+        .and_then(Value::as_str)
+        .ok_or_else(|| bad("space kind"))?;
     match kind {
         "discrete" => Ok(Space::Discrete {
             n: v.get("n").and_then(Value::as_u64).ok_or_else(|| bad("n"))?,
@@ -135,7 +138,12 @@ pub(crate) fn made_from_json(v: &Value) -> Result<MadeInfo, EnvError> {
         other => return Err(bad(format!("obs_dtype {other:?}"))),
     };
     let mut params = Vec::new();
-    for p in v.get("params").and_then(Value::as_array).into_iter().flatten() {
+    for p in v
+        .get("params")
+        .and_then(Value::as_array)
+        .into_iter()
+        .flatten()
+    {
         let bound = |k: &str, dflt: f64| match p.get(k) {
             None | Some(Value::Null) => Ok(dflt),
             Some(x) => num(x),
@@ -156,7 +164,10 @@ pub(crate) fn made_from_json(v: &Value) -> Result<MadeInfo, EnvError> {
         act_space: space_from_json(v.get("act").ok_or_else(|| bad("act"))?)?,
         obs_dtype,
         params,
-        state_dim: v.get("state_dim").and_then(Value::as_u64).map(|d| d as usize),
+        state_dim: v
+            .get("state_dim")
+            .and_then(Value::as_u64)
+            .map(|d| d as usize),
         max_episode_steps: v.get("max_episode_steps").and_then(Value::as_u64),
     })
 }
@@ -211,7 +222,9 @@ impl<'a> Reader<'a> {
 
     /// Reads an `f64`.
     pub(crate) fn f64(&mut self) -> Result<f64, EnvError> {
-        Ok(f64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(f64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
 
     /// Reads `n` observation elements into `out` (cleared first).
@@ -267,7 +280,10 @@ mod tests {
             }
         );
         let d: Value = serde_json::from_str(r#"{"kind":"discrete","n":3,"start":-1}"#).unwrap();
-        assert_eq!(space_from_json(&d).unwrap(), Space::Discrete { n: 3, start: -1 });
+        assert_eq!(
+            space_from_json(&d).unwrap(),
+            Space::Discrete { n: 3, start: -1 }
+        );
         let bad_kind: Value = serde_json::from_str(r#"{"kind":"text"}"#).unwrap();
         assert!(space_from_json(&bad_kind).is_err());
     }

@@ -133,8 +133,15 @@ impl GymVectorEnv {
 
     /// Sets the parameters of `stage` on one sub-env (`Some(local index)`)
     /// or all of worker `w`'s.
-    fn apply_stage(&mut self, w: usize, local: Option<usize>, stage: usize) -> Result<(), EnvError> {
-        let Some(s) = &self.schedule else { return Ok(()) };
+    fn apply_stage(
+        &mut self,
+        w: usize,
+        local: Option<usize>,
+        stage: usize,
+    ) -> Result<(), EnvError> {
+        let Some(s) = &self.schedule else {
+            return Ok(());
+        };
         for (name, &v) in &s.stages[stage].params {
             set_attr_in(&mut self.workers[w], local, name, v)?;
         }
@@ -158,7 +165,8 @@ impl GymVectorEnv {
         envs: &[usize],
         seeds: &[Option<u64>],
     ) -> Result<Vec<Vec<f32>>, EnvError> {
-        let mut per_worker: Vec<Vec<(usize, usize, Option<u64>)>> = vec![Vec::new(); self.workers.len()];
+        let mut per_worker: Vec<Vec<(usize, usize, Option<u64>)>> =
+            vec![Vec::new(); self.workers.len()];
         for (&i, &seed) in envs.iter().zip(seeds) {
             let (w, j) = self.slot(i);
             if let Some(s) = &self.schedule {
@@ -294,7 +302,9 @@ impl VectorEnv for GymVectorEnv {
                 out.info[i].extra = r.extras()?;
                 out.info[i].stage = self.stage[i];
                 if !reward.is_finite() {
-                    return Err(EnvError::NonFinite(format!("reward {reward} in sub-env {i}")));
+                    return Err(EnvError::NonFinite(format!(
+                        "reward {reward} in sub-env {i}"
+                    )));
                 }
                 self.returns[i] += reward;
                 self.lengths[i] += 1;

@@ -36,6 +36,7 @@ pub(crate) struct Worker {
     stderr_thread: Option<JoinHandle<()>>,
     timeout: Duration,
     label: String,
+    python_path: String,
     failed: Option<String>,
 }
 
@@ -92,6 +93,7 @@ impl Worker {
             stderr_thread: Some(stderr_thread),
             timeout: Duration::from_secs_f64(cfg.timeout_s),
             label,
+            python_path: pythonpath.clone(),
             failed: None,
         };
         w.stdin = w.child.stdin.take();
@@ -134,13 +136,24 @@ impl Worker {
             }
         }
         let last = self.last_stderr();
-        let status = status
-            .map(|s| format!(" ({s})"))
-            .unwrap_or_default();
+        let status = status.map(|s| format!(" ({s})")).unwrap_or_default();
+        let hint = if last.contains("No module named 'nsrl_gym'") {
+            format!(
+                " (the worker package is looked for in '{}'; set NSRL_GYM_PYTHONPATH to the \
+                 repository's python/ folder)",
+                self.python_path
+            )
+        } else {
+            String::new()
+        };
+        let last = format!("{last}{hint}");
         let msg = if last.is_empty() {
             format!("{} {what}{status}; it wrote nothing to stderr", self.label)
         } else {
-            format!("{} {what}{status}; its last stderr line: {last}", self.label)
+            format!(
+                "{} {what}{status}; its last stderr line: {last}",
+                self.label
+            )
         };
         self.failed = Some(msg.clone());
         EnvError::Bridge(msg)
@@ -156,7 +169,10 @@ impl Worker {
         frame.extend_from_slice(&len.to_le_bytes());
         frame.push(opcode);
         frame.extend_from_slice(body);
-        let stdin = self.stdin.as_mut().expect("stdin open while the worker lives");
+        let stdin = self
+            .stdin
+            .as_mut()
+            .expect("stdin open while the worker lives");
         if let Err(e) = stdin.write_all(&frame).and_then(|_| stdin.flush()) {
             // A dead worker: report how it ended, with its last words.
             return Err(self.fail(format!("could not be written to ({e}): it has exited")));

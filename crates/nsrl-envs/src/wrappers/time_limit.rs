@@ -115,3 +115,24 @@ impl<E: Env> Env for TimeLimit<E> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::classic::CartPole;
+
+    #[test]
+    fn limit_and_termination_on_the_same_step_set_both_flags() {
+        // Gymnasium's TimeLimit sets truncated when the limit is reached even
+        // if that step also terminates. From x = 2.39 moving right at 1 m/s,
+        // x passes 2.4 on the first step (2.39 + 0.02 * 1.0 = 2.41).
+        let mut env = TimeLimit::new(CartPole::new(0), 1);
+        assert!(matches!(env.step(&Action::Discrete(1)), Err(EnvError::NotReset)));
+        env.reset(Some(0)).unwrap();
+        env.set_state(&[2.39, 1.0, 0.0, 0.0]).unwrap();
+        let s = env.step(&Action::Discrete(1)).unwrap();
+        assert!(s.terminated && s.truncated);
+        assert!(matches!(env.step(&Action::Discrete(1)), Err(EnvError::NeedsReset)));
+        assert_eq!(env.max_episode_steps(), Some(1));
+    }
+}

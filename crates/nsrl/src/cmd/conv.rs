@@ -1,9 +1,138 @@
-//! `nsrl bench conv` (owner: convolutions).
+//! `nsrl bench conv` (owner: convolutions): milliseconds of one forward +
+//! backward + Adam step of the thesis's image networks on CPU, one thread,
+//! with nsrl's im2col convolutions and with candle's own, printed as one JSON
+//! object.
+//!
+//! Workloads (issue 7):
+//! * `thesis_encoder_b64`: [`ThesisEncoder`] (4 conv 3×3, 16 maps, stride 2,
+//!   padding 1, ReLU, linear head to 32), input 64×1×64×80, loss = mean of the
+//!   squared output.
+//! * `planet_b64`: [`PlanetEncoder`] + [`PlanetDecoder`] (decoder fed the
+//!   1024-d encoder output), input 64×3×64×64, loss = mean squared encoder
+//!   output + mean squared reconstruction error.
+//!
+//! PyTorch 2.15 on this machine, one thread (`scripts/gen_conv_reference.py
+//! --bench`, same networks): see the report of issue 7; the issue's figures
+//! are 20 ms and 263 ms.
+
+use anyhow::{bail, Context};
+use candle_core::{DType, Device, Module, Tensor};
+use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarMap};
 use clap::Args;
+use nsrl_agents::conv::{seeded_var_builder, ConvImpl, PlanetDecoder, PlanetEncoder, ThesisEncoder};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
 /// `nsrl bench conv` arguments.
 #[derive(Args, Debug)]
-pub struct BenchArgs {}
-/// Runs the convolution benchmark.
-pub fn bench(_a: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not built yet")
+pub struct BenchArgs {
+    /// Timed steps of the thesis encoder (after 2 warm-up steps), 1 to 10000.
+    #[arg(long, default_value_t = 30)]
+    pub thesis_iters: usize,
+    /// Timed steps of PlaNet's encoder + decoder (after 1 warm-up step), 1 to 10000.
+    #[arg(long, default_value_t = 5)]
+    pub planet_iters: usize,
+    /// Skip the (slow) runs with candle's own convolutions.
+    #[arg(long)]
+    pub skip_candle: bool,
+    /// Threads for the matrix products (candle's and nsrl's gemm), 1 to 256.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+}
+
+/// One workload: builds its network and returns (loss closure inputs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Workload {
+    Thesis,
+    Planet,
+}
+
+/// Uniform [0, 1) pixels from a seeded generator.
+fn images(shape: (usize, usize, usize, usize), seed: u64) -> candle_core::Result<Tensor> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = shape.0 * shape.1 * shape.2 * shape.3;
+    let v: Vec<f32> = (0..n).map(|_| rng.random::<f32>()).collect();
+    Tensor::from_vec(v, shape, &Device::Cpu)
+}
+
+/// Milliseconds per forward + backward + Adam step of `w` on `imp`.
+fn time_step(w: Workload, imp: ConvImpl, warmup: usize, iters: usize) -> candle_core::Result<f64> {
+    let dev = Device::Cpu;
+    let (map, vb): (VarMap, _) = seeded_var_builder(0, DType::F32, &dev);
+    let loss_fn: Box<dyn Fn() -> candle_core::Result<Tensor>> = match w {
+        Workload::Thesis => {
+            let enc = ThesisEncoder::new(vb, (1, 64, 80), 32)?.with_impl(imp);
+            let x = images((64, 1, 64, 80), 1)?;
+            Box::new(move || enc.forward(&x)?.sqr()?.mean_all())
+        }
+        Workload::Planet => {
+            let enc = PlanetEncoder::new(vb.pp("encoder"), (3, 64, 64))?.with_impl(imp);
+            let dec = PlanetDecoder::new(vb.pp("decoder"), enc.out_dim(), 3)?.with_impl(imp);
+            let x = images((64, 3, 64, 64), 2)?;
+            Box::new(move || {
+                let e = enc.forward(&x)?;
+                let r = dec.forward(&e)?;
+                e.sqr()?.mean_all()? + (r - &x)?.sqr()?.mean_all()?
+            })
+        }
+    };
+    let params = ParamsAdamW { lr: 1e-3, weight_decay: 0.0, ..Default::default() };
+    let mut opt = AdamW::new(map.all_vars(), params)?;
+    let mut step = || -> candle_core::Result<()> {
+        let loss = loss_fn()?;
+        opt.backward_step(&loss)?;
+        loss.to_scalar::<f32>().map(|_| ())
+    };
+    for _ in 0..warmup {
+        step()?;
+    }
+    let t0 = Instant::now();
+    for _ in 0..iters {
+        step()?;
+    }
+    Ok(t0.elapsed().as_secs_f64() * 1e3 / iters as f64)
+}
+
+/// Runs the convolution benchmark and prints one JSON object.
+pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
+    for (name, v) in [("--thesis-iters", a.thesis_iters), ("--planet-iters", a.planet_iters)] {
+        if !(1..=10_000).contains(&v) {
+            bail!("{name} must be between 1 and 10000, got {v}");
+        }
+    }
+    if !(1..=256).contains(&a.threads) {
+        bail!("--threads must be between 1 and 256, got {}", a.threads);
+    }
+    // candle (and nsrl's conv op, which follows candle's setting) read the
+    // thread count from RAYON_NUM_THREADS at every matmul.
+    std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string());
+    let mut out = serde_json::Map::new();
+    out.insert("threads".into(), a.threads.into());
+    out.insert("candle_threads".into(), candle_core::utils::get_num_threads().into());
+    let runs = [
+        ("thesis_encoder_b64_ms", Workload::Thesis, ConvImpl::Auto, 2, a.thesis_iters),
+        ("planet_b64_ms", Workload::Planet, ConvImpl::Auto, 1, a.planet_iters),
+        ("candle_thesis_encoder_b64_ms", Workload::Thesis, ConvImpl::Candle, 1, a.thesis_iters.div_ceil(5)),
+        ("candle_planet_b64_ms", Workload::Planet, ConvImpl::Candle, 1, a.planet_iters.div_ceil(2)),
+    ];
+    for (key, w, imp, warmup, iters) in runs {
+        if imp == ConvImpl::Candle && a.skip_candle {
+            continue;
+        }
+        match time_step(w, imp, warmup, iters) {
+            Ok(ms) => {
+                out.insert(key.into(), ((ms * 100.0).round() / 100.0).into());
+            }
+            // candle's own backward can fail on some shapes (issue #1212);
+            // report that instead of a time.
+            Err(e) if imp == ConvImpl::Candle => {
+                out.insert(key.into(), serde_json::Value::Null);
+                out.insert(format!("{key}_error"), e.to_string().lines().next().unwrap_or("").into());
+            }
+            Err(e) => return Err(e).with_context(|| format!("benchmark {key}")),
+        }
+    }
+    println!("{}", serde_json::Value::Object(out));
+    Ok(())
 }

@@ -25,6 +25,7 @@
 //! range.
 
 use nsrl_agents::ppo::PpoConfig;
+use nsrl_detect::detectors::dynamics_residual::DynamicsResidualConfig;
 use nsrl_envs::EnvOverrides;
 use serde::{Deserialize, Serialize};
 
@@ -208,12 +209,16 @@ impl Default for DarlOptions {
 pub struct DarlPlusOptions {
     /// Episodes after an alarm before a new alarm may be raised. 0..=100_000.
     pub refractory_episodes: u64,
+    /// The `dynamics-residual` detector's options (nsrl-detect's defaults;
+    /// `action_dim` is set from the environment's action space).
+    pub detector: DynamicsResidualConfig,
 }
 
 impl Default for DarlPlusOptions {
     fn default() -> Self {
         Self {
             refractory_episodes: 25,
+            detector: DynamicsResidualConfig::default(),
         }
     }
 }
@@ -392,6 +397,10 @@ impl ExperimentConfig {
                 "0..=100000",
             ));
         }
+        self.darl_plus
+            .detector
+            .check()
+            .map_err(|e| ExperimentError::Invalid(format!("darl_plus.detector: {e}")))?;
         let c = &self.crl_unsup;
         if !(1..=10_000).contains(&c.short) {
             return Err(bad("crl_unsup.short", c.short, "1..=10000"));

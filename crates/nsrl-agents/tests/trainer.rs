@@ -1,0 +1,90 @@
+//! Same seed, same numbers (issue 3): two runs write identical
+//! `episodes.csv`; a run checkpointed, dropped and resumed writes the same
+//! file as one that was not interrupted; bad specs are rejected by name.
+
+use std::path::PathBuf;
+
+use nsrl_agents::trainer::{TrainSpec, Trainer};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("nsrl-agents-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn spec(steps: u64) -> TrainSpec {
+    let mut s = TrainSpec::new("cartpole", "cleanrl").unwrap();
+    s.seed = 11;
+    s.steps = steps;
+    s.checkpoint_every = 3;
+    s
+}
+
+fn run(dir: &PathBuf, steps: u64) -> String {
+    let mut t = Trainer::create(spec(steps), dir).unwrap();
+    while !t.done() {
+        t.step().unwrap();
+    }
+    t.finish().unwrap();
+    std::fs::read_to_string(dir.join("episodes.csv")).unwrap()
+}
+
+#[test]
+fn same_seed_same_episodes_and_resume_is_bit_identical() {
+    nsrl_agents::single_threaded();
+    let steps = 512 * 12;
+    let (a, b, c) = (tmp("a"), tmp("b"), tmp("c"));
+    let csv_a = run(&a, steps);
+    let csv_b = run(&b, steps);
+    assert!(csv_a.lines().count() > 20, "{csv_a}");
+    assert_eq!(csv_a, csv_b);
+
+    // Interrupted: 5 updates (checkpoint at update 3), then the process "dies"
+    // (the trainer is dropped without finishing) and the run is resumed.
+    let mut t = Trainer::create(spec(steps), &c).unwrap();
+    for _ in 0..5 {
+        t.step().unwrap();
+    }
+    drop(t);
+    let mut t = Trainer::resume(&c).unwrap();
+    assert_eq!(t.ppo().updates(), 3);
+    while !t.done() {
+        t.step().unwrap();
+    }
+    let s = t.finish().unwrap();
+    assert_eq!(std::fs::read_to_string(c.join("episodes.csv")).unwrap(), csv_a);
+    assert_eq!(s.env_steps, steps);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(c.join("summary.json")).unwrap()).unwrap();
+    for k in ["env_steps", "episodes", "wall_s", "steps_per_s", "mean_return_last_20"] {
+        assert!(summary.get(k).is_some(), "summary.json lacks {k}");
+    }
+    // Resuming a finished run changes nothing.
+    let t = Trainer::resume(&c).unwrap();
+    assert!(t.done());
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn bad_specs_name_the_field() {
+    let e = TrainSpec::resolve(None, Some("[ppo]\nlerning_rate = 0.1\n"), |_| {}).unwrap_err();
+    assert!(e.to_string().contains("lerning_rate"), "{e}");
+    let e = TrainSpec::resolve(None, Some("[ppo]\nlearning_rate = 5.0\n"), |_| {}).unwrap_err();
+    assert!(e.to_string().contains("ppo.learning_rate") && e.to_string().contains("(0, 1]"), "{e}");
+    let e = TrainSpec::resolve(Some("sb4"), None, |_| {}).unwrap_err();
+    assert!(e.to_string().contains("sb3, cleanrl, thesis"), "{e}");
+    let e = TrainSpec::resolve(None, None, |s| s.algo = "dqn".into()).unwrap_err();
+    assert!(e.to_string().contains("ppo"), "{e}");
+    let ok = TrainSpec::resolve(None, Some("preset = \"thesis\"\nseed = 4\n[ppo.net]\nhidden_sizes = [32]\n"), |_| {}).unwrap();
+    assert_eq!((ok.seed, ok.ppo.learning_rate, ok.ppo.net.hidden_sizes.clone()), (4, 1e-3, vec![32]));
+    // The resolved config.toml parses back to the same spec.
+    let back = TrainSpec::resolve(None, Some(&ok.to_toml()), |_| {}).unwrap();
+    assert_eq!(back, ok);
+    let dir = tmp("empty");
+    std::fs::create_dir_all(&dir).unwrap();
+    let e = Trainer::resume(&dir).err().unwrap();
+    assert!(e.to_string().contains("config.toml"), "{e}");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -1,0 +1,164 @@
+//! Permutation-KL (the thesis's "permutation test using KL divergence"
+//! baseline, Tables 4.1–4.2): the k-NN estimate of D(recent ‖ reference)
+//! ([`crate::stats::knn_kl`]) between the last `window` rows and the
+//! `window` before, a permutation p-value, alarm at p < α; tested every
+//! `stride` rows; after an alarm the window restarts.
+//!
+//! The thesis gives no settings; nsrl's defaults (w 50, stride 25, k 1,
+//! 200 permutations, α 0.01) keep about one false alarm per 2 500 rows of a
+//! stationary stream (α / stride per row).
+//!
+//! ```
+//! use nsrl_detect::detectors::perm_kl::PermKlConfig;
+//! let mut det = PermKlConfig::default().build(0).unwrap();
+//! let mut alarms = Vec::new();
+//! for t in 0..400 {
+//!     let u = (t as f64 * 0.618).fract();
+//!     det.update(&[if t >= 200 { 2.0 + u } else { u }]).unwrap();
+//!     if det.drift_detected() {
+//!         alarms.push(t);
+//!     }
+//! }
+//! assert_eq!(alarms, vec![224]);
+//! ```
+
+use super::two_window::TwoWindow;
+use crate::decision::{one_row, Decision, Detector, Structure};
+use crate::error::{bad, Result};
+use crate::stats::knn_kl::knn_kl_test;
+use serde::{Deserialize, Serialize};
+
+/// Configuration of [`PermKl`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PermKlConfig {
+    /// Rows per side (> k).
+    pub window: usize,
+    /// Rows between tests (≥ 1).
+    pub stride: usize,
+    /// Neighbour k (≥ 1).
+    pub k: usize,
+    /// Permutations (≥ 1).
+    pub permutations: usize,
+    /// Significance level α in (0, 1).
+    pub alpha: f64,
+}
+
+impl Default for PermKlConfig {
+    fn default() -> Self {
+        Self {
+            window: 50,
+            stride: 25,
+            k: 1,
+            permutations: 200,
+            alpha: 0.01,
+        }
+    }
+}
+
+impl PermKlConfig {
+    /// Checks every field's range.
+    pub fn check(&self) -> Result<()> {
+        if self.k < 1 {
+            return Err(bad("k", self.k, "an integer >= 1"));
+        }
+        if self.window <= self.k {
+            return Err(bad("window", self.window, "an integer > k"));
+        }
+        if self.stride < 1 {
+            return Err(bad("stride", self.stride, "an integer >= 1"));
+        }
+        if self.permutations < 1 {
+            return Err(bad("permutations", self.permutations, "an integer >= 1"));
+        }
+        if !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(bad("alpha", self.alpha, "a number in (0, 1)"));
+        }
+        Ok(())
+    }
+
+    /// Builds the detector; `seed` drives the permutations.
+    pub fn build(&self, seed: u64) -> Result<PermKl> {
+        self.check()?;
+        Ok(PermKl {
+            cfg: self.clone(),
+            win: TwoWindow::new(self.window, self.stride),
+            seed,
+            tests: 0,
+            last: Decision::NONE,
+        })
+    }
+}
+
+/// The permutation-KL detector.
+#[derive(Debug, Clone)]
+pub struct PermKl {
+    cfg: PermKlConfig,
+    win: TwoWindow,
+    seed: u64,
+    tests: u64,
+    last: Decision,
+}
+
+impl PermKl {
+    /// Feeds one point. Score = D̂(recent ‖ reference).
+    pub fn update(&mut self, x: &[f64]) -> Result<Decision> {
+        if self.last.changed {
+            self.win.clear();
+        }
+        let mut dec = Decision::NONE;
+        if let Some((a, b)) = self.win.push("perm-kl", x)? {
+            let seed = self.seed.wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            self.tests += 1;
+            let t = knn_kl_test(&b, &a, self.cfg.k, self.cfg.permutations, seed, None)?;
+            let p = t.p_value.unwrap_or(1.0);
+            dec = Decision {
+                changed: p < self.cfg.alpha,
+                p_value: Some(p),
+                score: Some(t.statistic),
+                extent: Some(t.statistic.max(0.0)),
+            };
+        }
+        self.last = dec;
+        Ok(dec)
+    }
+
+    /// Whether the last update declared a change.
+    pub fn drift_detected(&self) -> bool {
+        self.last.changed
+    }
+
+    /// The last decision.
+    pub fn last_decision(&self) -> Decision {
+        self.last
+    }
+
+    /// Forgets everything seen.
+    pub fn reset(&mut self) {
+        self.win.reset();
+        self.tests = 0;
+        self.last = Decision::NONE;
+    }
+}
+
+impl Detector for PermKl {
+    fn id(&self) -> &'static str {
+        "perm-kl"
+    }
+    fn structure(&self) -> Structure {
+        Structure::PerRow
+    }
+    fn width(&self) -> Option<usize> {
+        None
+    }
+    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
+        let r = one_row(self.id(), rows)?.to_vec();
+        self.update(&r)
+    }
+    fn last_decision(&self) -> Decision {
+        self.last
+    }
+    fn reset(&mut self) {
+        PermKl::reset(self)
+    }
+}

@@ -1,0 +1,171 @@
+//! WMMD, the weighted-MMD two-sample test baseline (thesis Tables 4.1, 5.1,
+//! ref. [220]), over a vector stream: weighted MMD² ([`crate::stats::wmmd`])
+//! between the last `window` rows (weights decaying with age by `decay` per
+//! row, so the newest rows count most) and the `window` rows before them
+//! (uniform weights), a permutation p-value (values permuted, weights kept
+//! in place), alarm at p < α; tested every `stride` rows; after an alarm
+//! the window restarts. Median-heuristic bandwidth.
+//!
+//! The definition of the weights in [220] could not be checked (the paper
+//! was not available); this recency weighting is nsrl's choice. Defaults
+//! (w 50, stride 25, decay 0.97, 200 permutations, α 0.01) keep about one
+//! false alarm per 2 500 rows of a stationary stream.
+//!
+//! ```
+//! use nsrl_detect::detectors::wmmd::WmmdConfig;
+//! let mut det = WmmdConfig::default().build(0).unwrap();
+//! let mut alarms = Vec::new();
+//! for t in 0..400 {
+//!     let u = (t as f64 * 0.618).fract();
+//!     det.update(&[if t >= 200 { 2.0 + u } else { u }]).unwrap();
+//!     if det.drift_detected() {
+//!         alarms.push(t);
+//!     }
+//! }
+//! assert_eq!(alarms, vec![224]);
+//! ```
+
+use super::two_window::TwoWindow;
+use crate::decision::{one_row, Decision, Detector, Structure};
+use crate::error::{bad, Result};
+use crate::stats::mmd::Bandwidth;
+use crate::stats::wmmd::wmmd_test;
+use serde::{Deserialize, Serialize};
+
+/// Configuration of [`Wmmd`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WmmdConfig {
+    /// Rows per side (> k).
+    pub window: usize,
+    /// Rows between tests (≥ 1).
+    pub stride: usize,
+    /// Weight decay per row of age in the recent window, in (0, 1].
+    pub decay: f64,
+    /// Permutations (≥ 1).
+    pub permutations: usize,
+    /// Significance level α in (0, 1).
+    pub alpha: f64,
+}
+
+impl Default for WmmdConfig {
+    fn default() -> Self {
+        Self {
+            window: 50,
+            stride: 25,
+            decay: 0.97,
+            permutations: 200,
+            alpha: 0.01,
+        }
+    }
+}
+
+impl WmmdConfig {
+    /// Checks every field's range.
+    pub fn check(&self) -> Result<()> {
+        if !(self.decay > 0.0 && self.decay <= 1.0) {
+            return Err(bad("decay", self.decay, "a number in (0, 1]"));
+        }
+        if self.window < 2 {
+            return Err(bad("window", self.window, "an integer >= 2"));
+        }
+        if self.stride < 1 {
+            return Err(bad("stride", self.stride, "an integer >= 1"));
+        }
+        if self.permutations < 1 {
+            return Err(bad("permutations", self.permutations, "an integer >= 1"));
+        }
+        if !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(bad("alpha", self.alpha, "a number in (0, 1)"));
+        }
+        Ok(())
+    }
+
+    /// Builds the detector; `seed` drives the permutations.
+    pub fn build(&self, seed: u64) -> Result<Wmmd> {
+        self.check()?;
+        Ok(Wmmd {
+            cfg: self.clone(),
+            win: TwoWindow::new(self.window, self.stride),
+            seed,
+            tests: 0,
+            last: Decision::NONE,
+        })
+    }
+}
+
+/// The permutation-KL detector.
+#[derive(Debug, Clone)]
+pub struct Wmmd {
+    cfg: WmmdConfig,
+    win: TwoWindow,
+    seed: u64,
+    tests: u64,
+    last: Decision,
+}
+
+impl Wmmd {
+    /// Feeds one point. Score = WMMD².
+    pub fn update(&mut self, x: &[f64]) -> Result<Decision> {
+        if self.last.changed {
+            self.win.clear();
+        }
+        let mut dec = Decision::NONE;
+        if let Some((a, b)) = self.win.push("wmmd", x)? {
+            let seed = self.seed.wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            self.tests += 1;
+            let n = b.len();
+            let wb: Vec<f64> = (0..n).map(|i| self.cfg.decay.powi((n - 1 - i) as i32)).collect();
+            let wa = vec![1.0; a.len()];
+            let (t, _) = wmmd_test(&a, &wa, &b, &wb, Bandwidth::Median, self.cfg.permutations, seed)?;
+            let p = t.p_value.unwrap_or(1.0);
+            dec = Decision {
+                changed: p < self.cfg.alpha,
+                p_value: Some(p),
+                score: Some(t.statistic),
+                extent: Some(t.statistic.max(0.0)),
+            };
+        }
+        self.last = dec;
+        Ok(dec)
+    }
+
+    /// Whether the last update declared a change.
+    pub fn drift_detected(&self) -> bool {
+        self.last.changed
+    }
+
+    /// The last decision.
+    pub fn last_decision(&self) -> Decision {
+        self.last
+    }
+
+    /// Forgets everything seen.
+    pub fn reset(&mut self) {
+        self.win.reset();
+        self.tests = 0;
+        self.last = Decision::NONE;
+    }
+}
+
+impl Detector for Wmmd {
+    fn id(&self) -> &'static str {
+        "wmmd"
+    }
+    fn structure(&self) -> Structure {
+        Structure::PerRow
+    }
+    fn width(&self) -> Option<usize> {
+        None
+    }
+    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
+        let r = one_row(self.id(), rows)?.to_vec();
+        self.update(&r)
+    }
+    fn last_decision(&self) -> Decision {
+        self.last
+    }
+    fn reset(&mut self) {
+        Wmmd::reset(self)
+    }
+}

@@ -1,0 +1,52 @@
+//! Page-Hinkley and ADWIN against river 0.27 (`river.drift`): alarm indices
+//! on the committed streams of `scripts/gen_detect_reference.py`
+//! (tests/data/river_streams.json: river's own doc stream and Gaussian mean,
+//! variance and two-change streams).
+
+use nsrl_detect::detectors::{adwin::AdwinConfig, page_hinkley::PageHinkleyConfig};
+use serde_json::Value;
+
+fn streams() -> Vec<(String, Vec<f64>, Vec<u64>, Vec<u64>)> {
+    let s = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/river_streams.json")).unwrap();
+    let v: Value = serde_json::from_str(&s).unwrap();
+    v["streams"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            let ints = |k: &str| s[k].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+            (
+                s["name"].as_str().unwrap().to_string(),
+                s["x"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect(),
+                ints("page_hinkley"),
+                ints("adwin"),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn page_hinkley_alarms_where_river_does() {
+    for (name, x, want, _) in streams() {
+        let mut ph = PageHinkleyConfig::river().build(0).unwrap();
+        let got: Vec<u64> = x
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &v)| ph.update(v).changed.then_some(i as u64))
+            .collect();
+        assert_eq!(got, want, "stream {name}");
+    }
+}
+
+#[test]
+fn adwin_alarms_where_river_does() {
+    for (name, x, _, want) in streams() {
+        let mut ad = AdwinConfig::default().build(0).unwrap();
+        let got: Vec<u64> = x
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &v)| ad.update(v).changed.then_some(i as u64))
+            .collect();
+        assert_eq!(got, want, "stream {name}");
+    }
+}

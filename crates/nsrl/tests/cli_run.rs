@@ -1,0 +1,207 @@
+//! `nsrl run` / `nsrl report` end to end on tiny budgets: run folders and
+//! their files, detections logged, resume after a kill, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn nsrl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nsrl"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .expect("runs the binary")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("nsrl-cli-run-{}-{name}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Table 3.1's stages with the changes moved to episodes 40 and 80 of 120,
+/// so every method meets both changes within seconds.
+fn tiny_experiment(dir: &Path, name: &str, methods: &[&str], episodes: u64) -> PathBuf {
+    let ms: Vec<String> = methods.iter().map(|m| format!("\"{m}\"")).collect();
+    let text = format!(
+        r#"name = "{name}"
+env = "cartpole"
+episodes = {episodes}
+seeds = 1
+methods = [{}]
+tolerance = 25
+
+[env_overrides.schedule]
+unit = "episodes"
+change_points = [40, 80]
+stages = [
+  {{ gravity = 9.8, masspole = 0.1, force_mag = 10.0 }},
+  {{ gravity = 20.0, masspole = 10.0, force_mag = 10.0 }},
+  {{ gravity = 9.8, masspole = 0.1, force_mag = 30.0 }},
+]
+
+[darl]
+policy_window = 10
+"#,
+        ms.join(", ")
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn lines(p: &Path) -> Vec<String> {
+    std::fs::read_to_string(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .lines()
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
+    let d = tmp("all");
+    let methods = [
+        "ppo",
+        "darl",
+        "darl-policy-only",
+        "darl-episodic-only",
+        "darl-plus",
+        "gem",
+        "crl-unsup",
+        "odcp",
+        "darl-oracle",
+        "restart-oracle",
+        "crl-unsup-oracle",
+    ];
+    let f = tiny_experiment(&d, "tiny", &methods, 120);
+    let out = d.join("out");
+    let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("| darl |") && stdout.contains("report: "), "{stdout}");
+    for m in methods {
+        let run = out.join(format!("cartpole__{m}__0"));
+        for f in ["config.toml", "episodes.csv", "detections.csv", "updates.csv", "run.json"] {
+            assert!(run.join(f).exists(), "{m}: {f} missing");
+        }
+        let eps = lines(&run.join("episodes.csv"));
+        assert_eq!(eps[0], "episode,return,length,stage,env_step,update");
+        assert_eq!(eps.len(), 121, "{m}: one row per episode");
+        // Ground truth: stage 1 from episode 40, stage 2 from 80.
+        assert!(eps[41].split(',').nth(3) == Some("1") && eps[81].split(',').nth(3) == Some("2"));
+        let det = lines(&run.join("detections.csv"));
+        assert_eq!(det[0], "update,episode,env_step,p_value,score,extent");
+        if m.ends_with("-oracle") || m == "gem" {
+            // Oracle: declared at the first update after which episode c began.
+            let eps_at: Vec<u64> = det[1..].iter().map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+            assert_eq!(eps_at.len(), 2, "{m}: {det:?}");
+            assert!(eps_at[0] >= 40 && eps_at[0] < 50 && eps_at[1] >= 80 && eps_at[1] < 90, "{m}: {eps_at:?}");
+        }
+        if m == "ppo" {
+            assert_eq!(det.len(), 1, "ppo detects nothing");
+        }
+    }
+    // darl-plus sees the masspole ×100 change in the dynamics at once
+    // (findings/dynamics-residual-study.md: q ≥ 10^5.6 at the first changed
+    // episode).
+    let det = lines(&out.join("cartpole__darl-plus__0/detections.csv"));
+    let first: Vec<u64> = det[1..].iter().map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+    assert!(first.iter().any(|&e| (40..=45).contains(&e)), "darl-plus detections {first:?}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let m0 = &summary["methods"][0];
+    for k in ["f1", "precision", "recall", "detections", "cumulative_reward", "mean_return_after_first_change"] {
+        assert!(m0.get(k).is_some(), "summary lacks {k}");
+    }
+    assert!(summary["wall_s"].as_f64().unwrap() > 0.0);
+    assert!(m0["f1"].get("per_seed").is_some() && m0["cumulative_reward"].get("ci95").is_some());
+    for f in ["report.md", "rewards.png", "detections.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    // The report can be rebuilt from the folder.
+    std::fs::remove_file(out.join("report.md")).unwrap();
+    let o = nsrl(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("report.md").exists());
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_killed_run_resumes_keeping_its_episodes_and_finished_runs() {
+    let d = tmp("resume");
+    let f = tiny_experiment(&d, "res", &["ppo", "darl"], 400);
+    let out = d.join("out");
+    // Finish ppo first (one job, ppo first), then kill during darl.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_nsrl"))
+        .args(["run", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "1"])
+        .env("RAYON_NUM_THREADS", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let darl_eps = out.join("cartpole__darl__0/episodes.csv");
+    let t0 = std::time::Instant::now();
+    loop {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let n = std::fs::read_to_string(&darl_eps).map(|t| t.lines().count()).unwrap_or(0);
+        if n > 50 {
+            break;
+        }
+        assert!(t0.elapsed().as_secs() < 120, "darl never started logging");
+        if let Ok(Some(_)) = child.try_wait() {
+            panic!("finished before it could be killed; raise the budget");
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = lines(&darl_eps);
+    assert!(!out.join("cartpole__darl__0/run.json").exists());
+    let ppo_run = out.join("cartpole__ppo__0/run.json");
+    let ppo_json = std::fs::read_to_string(&ppo_run).unwrap();
+    let o = nsrl(&["run", "--resume", out.to_str().unwrap(), "--jobs", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let after = lines(&darl_eps);
+    assert_eq!(after.len(), 401);
+    // Every row logged before the kill is still there, unchanged (a torn last
+    // row may have been dropped and regenerated).
+    let keep = before.len() - 1;
+    assert_eq!(after[..keep], before[..keep]);
+    // The finished run was not redone (its record is byte-identical: a rerun
+    // would have a new wall time).
+    assert_eq!(std::fs::read_to_string(&ppo_run).unwrap(), ppo_json);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_code_2() {
+    let d = tmp("bad");
+    let check = |o: Output, needles: &[&str]| {
+        assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(e.trim().lines().count(), 1, "{e}");
+        for n in needles {
+            assert!(e.contains(n), "{e} lacks {n}");
+        }
+    };
+    check(nsrl(&["run", "--preset", "chapter9"]), &["chapter9", "chapter3-cartpole", "chapter3-frequency"]);
+    check(
+        nsrl(&["run", "--preset", "chapter3-cartpole", "--methods", "darl,dral"]),
+        &["dral", "darl-plus", "crl-unsup"],
+    );
+    check(
+        nsrl(&["run", "--preset", "chapter3-cartpole", "--methods", "darl-oracle"]),
+        &["darl-oracle", "not part of", "darl-plus"],
+    );
+    let f = tiny_experiment(&d, "x", &["ppo"], 120);
+    let text = std::fs::read_to_string(&f).unwrap();
+    std::fs::write(&f, text.replace("tolerance = 25", "tolerence = 25")).unwrap();
+    check(nsrl(&["run", f.to_str().unwrap()]), &["tolerence"]);
+    std::fs::write(&f, text.replace("policy_window = 10", "policy_window = 1")).unwrap();
+    check(nsrl(&["run", f.to_str().unwrap()]), &["darl.policy_window", "2..=100000"]);
+    std::fs::write(&f, text.replace("episodes = 120", "episodes = 5")).unwrap();
+    check(nsrl(&["run", f.to_str().unwrap()]), &["episodes", "10..=1000000"]);
+    check(nsrl(&["run", "--resume", d.join("nothing").to_str().unwrap()]), &["experiment.toml"]);
+    check(nsrl(&["report", d.to_str().unwrap()]), &["experiment.toml"]);
+    std::fs::remove_dir_all(&d).ok();
+}
