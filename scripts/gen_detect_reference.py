@@ -19,6 +19,13 @@ alarm indices from river). Every number comes from a named reference:
 * Page-Hinkley and ADWIN: river.drift (version recorded in the output)
 
 Run from the repository root: python3 scripts/gen_detect_reference.py
+
+river 0.27 replaced the Cython ADWIN (river <= 0.21, adwin_c.pyx) by a Rust
+one that cuts earlier on some streams. nsrl ports the Cython algorithm, so the
+alarm indices of river 0.21 are added with a second run under that version:
+
+    python3 -m venv /tmp/river021 && /tmp/river021/bin/pip install river==0.21.0
+    /tmp/river021/bin/python scripts/gen_detect_reference.py --add-river-alarms
 """
 import json
 import os
@@ -221,7 +228,35 @@ def river_streams():
     return out
 
 
+def add_river_alarms():
+    """Adds this river version's ADWIN and Page-Hinkley alarms to river_streams.json."""
+    path = os.path.join(OUT, "river_streams.json")
+    with open(path) as f:
+        data = json.load(f)
+    tag = river.__version__.replace(".", "_")
+    for s in data["streams"]:
+        ph, ad = drift.PageHinkley(), drift.ADWIN()
+        pa, aa = [], []
+        for i, v in enumerate(s["x"]):
+            ph.update(v)
+            ad.update(v)
+            if ph.drift_detected:
+                pa.append(i)
+            if ad.drift_detected:
+                aa.append(i)
+        s["adwin_river_" + tag] = aa
+        s["page_hinkley_river_" + tag] = pa
+    data["versions"]["river_added"] = river.__version__
+    with open(path, "w") as f:
+        json.dump(data, f)
+    print("added river", river.__version__, "alarms to", path)
+
+
 def main():
+    import sys
+    if "--add-river-alarms" in sys.argv:
+        add_river_alarms()
+        return
     os.makedirs(OUT, exist_ok=True)
     versions = {"numpy": np.__version__, "scipy": scipy.__version__, "pot": ot.__version__,
                 "river": river.__version__}

@@ -8,6 +8,8 @@ top-level ``Discrete``/``MultiDiscrete``/``MultiBinary`` observations keep
 their integer values.
 """
 
+import struct
+
 import numpy as np
 from gymnasium import spaces
 
@@ -130,3 +132,12 @@ class ActCodec:
                 "one-dimensional MultiDiscrete, MultiBinary"
             )
         self.nbytes = self.width * 8 if self.dtype == np.int64 else self.width * 4
+        self._np_dtype = np.dtype(self.dtype).newbyteorder("<")
+
+    def unpack(self, body, offset, k):
+        """The ``k`` actions stored in ``body`` from ``offset``, decoded."""
+        if isinstance(self.space, spaces.Discrete):
+            # Plain ints, no NumPy round trip: the common case, kept fast.
+            return struct.unpack_from(f"<{k}q", body, offset)
+        a = np.frombuffer(body, dtype=self._np_dtype, count=k * self.width, offset=offset)
+        return [self.decode(row) for row in a.reshape(k, self.width)]

@@ -35,8 +35,10 @@ Errors are answered with ``E`` + JSON ``{"kind", "message"}``, kind one of
 ``env_error``.  Startup sends ``H`` + JSON (versions) once imports succeed.
 """
 
+import functools
 import importlib
 import json
+import os
 import struct
 import sys
 import time
@@ -46,6 +48,12 @@ U32 = struct.Struct("<I")
 RESET_ITEM = struct.Struct("<IBQ")
 STEP_HEAD = struct.Struct("<dBBB")
 F64 = struct.Struct("<d")
+
+
+@functools.lru_cache(maxsize=64)
+def _struct(fmt):
+    """A cached ``struct.Struct`` (batch sizes repeat every step)."""
+    return struct.Struct(fmt)
 
 
 def _fail_frame(out, kind, message):
@@ -63,8 +71,7 @@ class Worker:
         self.spec = None
 
     def send(self, payload):
-        self.out.write(U32.pack(len(payload)))
-        self.out.write(payload)
+        self.out.write(U32.pack(len(payload)) + payload)
         self.out.flush()
 
     def fail(self, kind, message):
@@ -130,7 +137,6 @@ class Worker:
         except spaces.UnsupportedSpace as e:
             return self.fail("unsupported_space", f"{env_id}: {e}")
         self.spec = (env_id, kwargs)
-        self.act_dtype = np.dtype(self.act_codec.dtype).newbyteorder("<")
         max_steps = e0.spec.max_episode_steps if e0.spec is not None else None
         self.send(
             b"O"
@@ -159,14 +165,13 @@ class Worker:
 
     def step(self, body):
         (k,) = U32.unpack_from(body, 0)
-        idx = np.frombuffer(body, dtype="<u4", count=k, offset=4)
+        idx = _struct(f"<{k}I").unpack_from(body, 4)
         flags = body[4 + 4 * k : 4 + 5 * k]
-        width = self.act_codec.width
-        acts = np.frombuffer(body, dtype=self.act_dtype, count=k * width, offset=4 + 5 * k).reshape(k, width)
-        enc, dec, parts = self.obs_codec.encode, self.act_codec.decode, [b"s"]
+        actions = self.act_codec.unpack(body, 4 + 5 * k, k)
+        enc, envs, parts = self.obs_codec.encode, self.envs, [b"s"]
         for j in range(k):
-            env = self.envs[int(idx[j])]
-            obs, reward, term, trunc, info = env.step(dec(acts[j]))
+            env = envs[idx[j]]
+            obs, reward, term, trunc, info = env.step(actions[j])
             if flags[j] and (term or trunc):
                 obs2, _ = env.reset()
                 parts.append(STEP_HEAD.pack(float(reward), bool(term), bool(trunc), 1))
@@ -252,10 +257,14 @@ PIP_NAMES = {"Box2D": "box2d==2.3.10", "minigrid": "minigrid==3.3.0", "vizdoom":
 
 
 def main():
-    out = sys.stdout.buffer
-    inp = sys.stdin.buffer
-    # Anything printed by an environment must not corrupt the protocol stream.
+    # Anything an environment prints, from Python or from C (ViZDoom's
+    # engine), must not corrupt the protocol stream: the protocol keeps a
+    # private copy of the stdout pipe and file descriptor 1 becomes stderr.
+    sys.stdout.flush()
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
     sys.stdout = sys.stderr
+    inp = sys.stdin.buffer
     global np
     try:
         import numpy as np  # noqa: F811

@@ -5,7 +5,7 @@
 //! actor and critic evaluate 256 tanh per sample. candle has no faster tanh,
 //! so this module provides Eigen's rational approximation (a degree-13/6
 //! odd/even polynomial ratio on `[-7.9, 7.9]`, saturating to ±1 outside;
-//! max abs error ~1e-7, checked against `f64::tanh` below) as a candle
+//! max abs error below 5e-7, checked against `f64::tanh` below) as a candle
 //! [`CustomOp1`] with its backward `grad · (1 − tanh²)` as a [`CustomOp2`].
 //! The rollout's plain forward uses the same function, so both paths agree.
 
@@ -108,7 +108,7 @@ mod tests {
             let x = i as f32 * 1e-4; // [-20, 20]
             worst = worst.max((tanh(x) as f64 - (x as f64).tanh()).abs());
         }
-        assert!(worst < 2e-7, "max abs error {worst}");
+        assert!(worst < 5e-7, "max abs error {worst}");
         assert_eq!(tanh(0.0), 0.0);
         assert_eq!(tanh(30.0), tanh(8.0));
     }

@@ -3,9 +3,10 @@
 //!
 //! For every minibatch, [`crate::ppo::Ppo::update`] does, in order:
 //!
-//! 1. builds the PPO loss on the minibatch and calls
-//!    [`UpdateHook::extra_loss`] — a term returned there is added to the loss
-//!    before autodiff (FDA/BADA-style regularisers);
+//! 1. builds the PPO loss on the minibatch and, if [`UpdateHook::adds_loss`]
+//!    says so, calls [`UpdateHook::extra_loss`] — a term returned there is
+//!    added to the loss before candle's autodiff (FDA/BADA-style
+//!    regularisers);
 //! 2. computes the flat gradient of the total loss (layout:
 //!    [`crate::layout::ParamLayout`]) and calls [`UpdateHook::on_gradient`]
 //!    with it, **mutable**: whatever vector the hook leaves there is used
@@ -70,6 +71,14 @@ pub struct LossContext<'a> {
 /// Called during [`crate::ppo::Ppo::update`]; both methods default to doing
 /// nothing.
 pub trait UpdateHook {
+    /// Whether [`UpdateHook::extra_loss`] may return a term. When false (the
+    /// default) the learner may compute the PPO gradient with its fused
+    /// engine and never call `extra_loss`; when true it builds the candle
+    /// graph so the term can be differentiated with the loss.
+    fn adds_loss(&self) -> bool {
+        false
+    }
+
     /// A scalar term to add to this minibatch's loss (default: none).
     fn extra_loss(&mut self, ctx: &LossContext<'_>) -> Result<Option<Tensor>> {
         let _ = ctx;

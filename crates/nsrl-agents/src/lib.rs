@@ -11,6 +11,7 @@
 //!   tensors; per-layer norms and DARL's `d_c`;
 //! * [`policy`]: MLP actor (categorical / diagonal Gaussian) and critic;
 //! * [`rollout`]: rollout buffer and GAE(λ);
+//! * [`fused`]: the hand-written PPO gradient of an MLP (the fast engine);
 //! * [`adam`], [`init`], [`fast_tanh`]: optimizer, orthogonal
 //!   initialisation, a fast `tanh` op;
 //! * [`checkpoint`]: safetensors weights + optimizer + RNG + config;
@@ -23,6 +24,7 @@ pub mod checkpoint;
 pub mod conv;
 pub mod error;
 pub mod fast_tanh;
+pub mod fused;
 pub mod hook;
 pub mod init;
 pub mod layout;

@@ -38,7 +38,7 @@ pub enum Activation {
 }
 
 impl Activation {
-    fn apply_f32(self, x: f32) -> f32 {
+    pub(crate) fn apply_f32(self, x: f32) -> f32 {
         match self {
             Activation::Tanh => crate::fast_tanh::tanh(x),
             Activation::Relu => x.max(0.0),
@@ -279,6 +279,26 @@ impl ActorCritic {
         &self.layout
     }
 
+    /// `(weight, bias)` layout-entry indices of the actor's linear layers.
+    pub(crate) fn actor_layers(&self) -> &[(usize, usize)] {
+        &self.actor
+    }
+
+    /// `(weight, bias)` layout-entry indices of the critic's linear layers.
+    pub(crate) fn critic_layers(&self) -> &[(usize, usize)] {
+        &self.critic
+    }
+
+    /// Layout-entry index of the Gaussian `log_std`.
+    pub(crate) fn log_std_entry(&self) -> Option<usize> {
+        self.log_std
+    }
+
+    /// The hidden-layer activation.
+    pub fn activation(&self) -> Activation {
+        self.cfg.activation
+    }
+
     /// Observation dimension.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
@@ -468,7 +488,8 @@ impl ActorCritic {
             ActionKind::Gaussian { dim, .. } => {
                 let ls = vars[self.log_std.expect("gaussian has log_std")].as_tensor();
                 let z = actions.broadcast_sub(&out)?.broadcast_div(&ls.exp()?)?;
-                let log_prob = ((z.sqr()? * -0.5)?.sum(1)? - (ls.sum_all()? + (*dim as f64 * HALF_LN_2PI as f64))?)?;
+                let norm = (ls.sum_all()? + (*dim as f64 * HALF_LN_2PI as f64))?;
+                let log_prob = (z.sqr()? * -0.5)?.sum(1)?.broadcast_sub(&norm)?;
                 let ent_scalar = (ls.sum_all()? + (*dim as f64 * (0.5 + HALF_LN_2PI as f64)))?;
                 let b = obs.dim(0)?;
                 let entropy = ent_scalar.broadcast_as(b)?;

@@ -109,8 +109,25 @@ pub struct PpoConfig {
     pub target_kl: f64,
     /// Adam ε, in (0, 1).
     pub adam_eps: f64,
+    /// How minibatch gradients are computed (`fused` or `candle`).
+    pub grad_engine: GradEngine,
     /// Network shape and initialisation.
     pub net: NetConfig,
+}
+
+/// How the PPO loss gradient is computed. Both give the same gradient up to
+/// float rounding (tested); runs are deterministic with either, but the two
+/// engines' runs differ in the last bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GradEngine {
+    /// The hand-written forward/backward of [`crate::fused`] (fast; the
+    /// default). A hook that adds a loss term ([`UpdateHook::adds_loss`])
+    /// switches that update to `candle`.
+    Fused,
+    /// candle's autodiff on the graph of [`ActorCritic::evaluate`] (the
+    /// reference, and the only engine that takes extra loss terms).
+    Candle,
 }
 
 impl PpoConfig {
@@ -136,6 +153,7 @@ impl PpoConfig {
             max_grad_norm: 0.5,
             target_kl: 0.0,
             adam_eps: 1e-5,
+            grad_engine: GradEngine::Fused,
             net: NetConfig::default(),
         }
     }
@@ -253,6 +271,7 @@ pub struct LossGrad {
 #[derive(Debug, Clone)]
 pub struct PpoLoss {
     net: ActorCritic,
+    engine: GradEngine,
     clip_range: f64,
     clip_range_vf: f64,
     vf_coef: f64,
@@ -283,6 +302,17 @@ impl PpoLoss {
             });
         }
         let b = mb.len();
+        if b == 0 {
+            return Err(AgentError::Length {
+                what: "minibatch".into(),
+                expected: 1,
+                got: 0,
+            });
+        }
+        let adds = hook.as_ref().is_some_and(|h| h.adds_loss());
+        if self.engine == GradEngine::Fused && !adds {
+            return Ok(self.fused(theta, mb));
+        }
         let dev = self.net.device();
         let vars = self.net.vars(theta)?;
         let obs = self.net.obs_tensor(&mb.obs, b)?;
@@ -323,26 +353,52 @@ impl PpoLoss {
         }
         let grads = loss.backward()?;
         let grad = self.net.flat_grad(&vars, &grads)?;
-
-        let r = ratio.to_vec1::<f32>()?;
-        let (mut kl, mut clipped) = (0f64, 0usize);
-        for &x in &r {
-            let x = x as f64;
-            kl += (x - 1.0) - x.ln();
-            if (x - 1.0).abs() > c {
-                clipped += 1;
-            }
-        }
+        let (approx_kl, clip_fraction) = ratio_stats(&ratio.to_vec1::<f32>()?, c);
         Ok(LossGrad {
             loss: loss.to_scalar::<f32>()? as f64,
             policy_loss: policy_loss.to_scalar::<f32>()? as f64,
             value_loss: value_loss.to_scalar::<f32>()? as f64,
             entropy: entropy.to_scalar::<f32>()? as f64,
-            approx_kl: kl / b as f64,
-            clip_fraction: clipped as f64 / b as f64,
+            approx_kl,
+            clip_fraction,
             grad,
         })
     }
+
+    fn fused(&self, theta: &[f32], mb: &Minibatch) -> LossGrad {
+        let adv = normalised(&mb.advantages, self.normalize_advantage);
+        let coefs = crate::fused::Coefs {
+            clip_range: self.clip_range,
+            clip_range_vf: self.clip_range_vf,
+            vf_coef: self.vf_coef,
+            ent_coef: self.ent_coef,
+        };
+        let o = crate::fused::loss_and_grad(&self.net, theta, mb, &adv, &coefs);
+        let (approx_kl, clip_fraction) = ratio_stats(&o.ratios, self.clip_range);
+        LossGrad {
+            loss: o.loss,
+            policy_loss: o.policy_loss,
+            value_loss: o.value_loss,
+            entropy: o.entropy,
+            approx_kl,
+            clip_fraction,
+            grad: o.grad,
+        }
+    }
+}
+
+/// `(approx KL = mean((r − 1) − log r), fraction with |r − 1| > clip)`.
+fn ratio_stats(r: &[f32], clip: f64) -> (f64, f64) {
+    let (mut kl, mut clipped) = (0f64, 0usize);
+    for &x in r {
+        let x = x as f64;
+        kl += (x - 1.0) - x.ln();
+        if (x - 1.0).abs() > clip {
+            clipped += 1;
+        }
+    }
+    let n = r.len().max(1) as f64;
+    (kl / n, clipped as f64 / n)
 }
 
 /// Advantages normalised to mean 0 and unbiased standard deviation 1
@@ -442,6 +498,7 @@ impl Ppo {
         rng.set_stream(0);
         let loss = PpoLoss {
             net,
+            engine: cfg.grad_engine,
             clip_range: cfg.clip_range,
             clip_range_vf: cfg.clip_range_vf,
             vf_coef: cfg.vf_coef,

@@ -12,17 +12,29 @@ use nsrl_agents::conv::{conv2d, conv_transpose2d};
 use serde_json::Value;
 
 fn load() -> Value {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/conv/reference.json");
-    let text = std::fs::read_to_string(path).expect("reference.json (run scripts/gen_conv_reference.py)");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/conv/reference.json"
+    );
+    let text =
+        std::fs::read_to_string(path).expect("reference.json (run scripts/gen_conv_reference.py)");
     serde_json::from_str(&text).expect("reference.json parses")
 }
 
 fn floats(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
 }
 
 fn dims(v: &Value) -> Vec<usize> {
-    v.as_array().expect("shape").iter().map(|x| x.as_u64().expect("dim") as usize).collect()
+    v.as_array()
+        .expect("shape")
+        .iter()
+        .map(|x| x.as_u64().expect("dim") as usize)
+        .collect()
 }
 
 fn usize_of(v: &Value) -> usize {
@@ -33,7 +45,10 @@ fn usize_of(v: &Value) -> usize {
 fn rel_err(got: &[f64], want: &[f64]) -> f64 {
     assert_eq!(got.len(), want.len(), "length");
     let scale = want.iter().fold(0f64, |m, v| m.max(v.abs())).max(1e-30);
-    got.iter().zip(want).fold(0f64, |m, (a, b)| m.max((a - b).abs())) / scale
+    got.iter()
+        .zip(want)
+        .fold(0f64, |m, (a, b)| m.max((a - b).abs()))
+        / scale
 }
 
 /// Runs one case in `dtype` and returns the worst relative error over
@@ -44,7 +59,10 @@ fn run_case(case: &Value, dtype: DType) -> f64 {
     // exactly the numbers PyTorch saw.
     let tensor = |key: &str, shape: &[usize]| {
         let v: Vec<f32> = floats(&case[key]).iter().map(|&x| x as f32).collect();
-        Tensor::from_vec(v, shape, &dev).unwrap().to_dtype(dtype).unwrap()
+        Tensor::from_vec(v, shape, &dev)
+            .unwrap()
+            .to_dtype(dtype)
+            .unwrap()
     };
     let x_shape = dims(&case["x_shape"]);
     let w_shape = dims(&case["w_shape"]);
@@ -64,10 +82,20 @@ fn run_case(case: &Value, dtype: DType) -> f64 {
         "deconv" => conv_transpose2d(&x, &w, Some(&b), s, p, op).unwrap(),
         k => panic!("unknown kind {k}"),
     };
-    assert_eq!(y.dims(), y_shape.as_slice(), "{}: output shape", case["name"]);
+    assert_eq!(
+        y.dims(),
+        y_shape.as_slice(),
+        "{}: output shape",
+        case["name"]
+    );
     let grads = (&y * &gy).unwrap().sum_all().unwrap().backward().unwrap();
     let flat = |t: &Tensor| -> Vec<f64> {
-        t.flatten_all().unwrap().to_dtype(DType::F64).unwrap().to_vec1().unwrap()
+        t.flatten_all()
+            .unwrap()
+            .to_dtype(DType::F64)
+            .unwrap()
+            .to_vec1()
+            .unwrap()
     };
     let checks = [
         ("y", flat(&y)),
@@ -79,7 +107,11 @@ fn run_case(case: &Value, dtype: DType) -> f64 {
     for (key, got) in checks {
         let e = rel_err(&got, &floats(&case[key]));
         let tol = if dtype == DType::F32 { 1e-4 } else { 1e-8 };
-        assert!(e <= tol, "{} {key} ({dtype:?}): relative error {e:e} > {tol:e}", case["name"]);
+        assert!(
+            e <= tol,
+            "{} {key} ({dtype:?}): relative error {e:e} > {tol:e}",
+            case["name"]
+        );
         worst = worst.max(e);
     }
     worst
@@ -90,7 +122,10 @@ fn outputs_and_gradients_match_pytorch_f32() {
     let doc = load();
     let cases = doc["cases"].as_array().unwrap();
     assert!(cases.len() >= 17);
-    let worst = cases.iter().map(|c| run_case(c, DType::F32)).fold(0f64, f64::max);
+    let worst = cases
+        .iter()
+        .map(|c| run_case(c, DType::F32))
+        .fold(0f64, f64::max);
     // f32 accumulation over at most 6·6·4 terms: expect ~1e-7, require 1e-4.
     assert!(worst < 1e-4, "worst f32 relative error {worst:e}");
 }
@@ -121,13 +156,24 @@ fn reference_covers_the_required_shapes() {
         assert!(has(&|c| dims(&c["w_shape"])[2] == k), "kernel {k}");
     }
     for p in 0..=1 {
-        assert!(has(&|c| conv(c) && usize_of(&c["padding"]) == p && usize_of(&c["stride"]) == 2
-            && (xs(c)[2] % 2 == 1 || xs(c)[3] % 2 == 1)), "odd input, stride 2, padding {p}");
+        assert!(
+            has(&|c| conv(c)
+                && usize_of(&c["padding"]) == p
+                && usize_of(&c["stride"]) == 2
+                && (xs(c)[2] % 2 == 1 || xs(c)[3] % 2 == 1)),
+            "odd input, stride 2, padding {p}"
+        );
     }
     for b in [1, 64] {
         assert!(has(&|c| conv(c) && xs(c)[0] == b), "conv batch {b}");
         assert!(has(&|c| !conv(c) && xs(c)[0] == b), "deconv batch {b}");
     }
-    assert!(has(&|c| xs(c)[1] == 1 && dims(&c["w_shape"])[0] == 1), "single channel");
-    assert!(has(&|c| xs(c)[1] > 1 && dims(&c["y_shape"])[1] > 1), "several channels");
+    assert!(
+        has(&|c| xs(c)[1] == 1 && dims(&c["w_shape"])[0] == 1),
+        "single channel"
+    );
+    assert!(
+        has(&|c| xs(c)[1] > 1 && dims(&c["y_shape"])[1] > 1),
+        "several channels"
+    );
 }

@@ -1,7 +1,11 @@
-//! Page-Hinkley and ADWIN against river 0.27 (`river.drift`): alarm indices
-//! on the committed streams of `scripts/gen_detect_reference.py`
+//! Page-Hinkley and ADWIN against river (`river.drift`): alarm indices on
+//! the committed streams of `scripts/gen_detect_reference.py`
 //! (tests/data/river_streams.json: river's own doc stream and Gaussian mean,
-//! variance and two-change streams).
+//! variance and two-change streams). Page-Hinkley is checked against river
+//! 0.27 (and 0.21, identical); ADWIN against river 0.21's Cython ADWIN, which
+//! nsrl ports (river 0.27's Rust rewrite alarms earlier on two streams:
+//! 1535 vs 1599 on `gauss-shift`, 831 vs 895 on `gauss-down`, and once on
+//! `gauss-var`, where 0.21 does not).
 
 use nsrl_detect::detectors::{adwin::AdwinConfig, page_hinkley::PageHinkleyConfig};
 use serde_json::Value;
@@ -18,8 +22,12 @@ fn streams() -> Vec<(String, Vec<f64>, Vec<u64>, Vec<u64>)> {
             (
                 s["name"].as_str().unwrap().to_string(),
                 s["x"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect(),
-                ints("page_hinkley"),
-                ints("adwin"),
+                {
+                    let a: Vec<u64> = ints("page_hinkley");
+                    assert_eq!(a, ints("page_hinkley_river_0_21_0"));
+                    a
+                },
+                ints("adwin_river_0_21_0"),
             )
         })
         .collect()

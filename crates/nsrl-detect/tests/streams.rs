@@ -24,7 +24,7 @@ fn draw(kind: &str, after: bool, r: &mut ChaCha8Rng) -> f64 {
         "mean" => z + 2.0,
         "variance" => 3.0 * z,
         "shape" => {
-            let sign = if StandardNormal.sample(r) > 0.0f64 { 0.95 } else { -0.95 };
+            let sign = if Distribution::<f64>::sample(&StandardNormal, r) > 0.0 { 0.95 } else { -0.95 };
             sign + 0.3122 * z
         }
         _ => z,
@@ -53,7 +53,7 @@ fn episode_stream(kind: &str, dim: usize, len: usize, seed: u64) -> Vec<Vec<f64>
 }
 
 /// Linear dynamics s′ = A s + b a + σ ε over 60 episodes of 100 steps;
-/// from episode 30: `mean` flips b, `variance` triples σ, `shape` adds a
+/// from episode 30: `mean` flips b, `variance` multiplies σ by 4, `shape` adds a
 /// nonlinear term 0.3·tanh(3 s₀). Rows `episode, s0, s1, a, s0′, s1′`.
 fn dynamics_stream(kind: &str, seed: u64) -> Vec<Vec<f64>> {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
@@ -62,9 +62,9 @@ fn dynamics_stream(kind: &str, seed: u64) -> Vec<Vec<f64>> {
         let after = ep >= 30;
         let mut s = [0.0f64, 0.0];
         for _ in 0..100 {
-            let a = if StandardNormal.sample(&mut r) > 0.0f64 { 1.0 } else { -1.0 };
+            let a = if Distribution::<f64>::sample(&StandardNormal, &mut r) > 0.0 { 1.0 } else { -1.0 };
             let b = if after && kind == "mean" { -0.2 } else { 0.2 };
-            let sigma = if after && kind == "variance" { 0.15 } else { 0.05 };
+            let sigma = if after && kind == "variance" { 0.2 } else { 0.05 };
             let e0: f64 = StandardNormal.sample(&mut r);
             let e1: f64 = StandardNormal.sample(&mut r);
             let mut n0 = 0.9 * s[0] + 0.1 * s[1] + b * a + sigma * e0;
@@ -93,41 +93,157 @@ fn table(id: &str, make: impl Fn(&str) -> Vec<Vec<f64>>) -> Vec<(&'static str, V
     KINDS.iter().map(|k| (*k, alarms(id, &[], &make(k)))).collect()
 }
 
-fn show(t: &[(&str, Vec<usize>)]) -> String {
-    format!("{t:?}")
+type Table = Vec<(&'static str, Vec<usize>)>;
+
+fn expect(got: Table, want: &[(&str, &[usize])]) {
+    let want: Vec<(&str, Vec<usize>)> = want.iter().map(|(k, v)| (*k, v.to_vec())).collect();
+    assert_eq!(got, want);
+}
+
+// Alarm indices below were produced by these detectors on these seeded
+// streams and checked by hand for plausibility (comments say why each looks
+// right); they pin the behaviour bit for bit.
+
+#[test]
+fn cusum_on_standard_streams() {
+    // 2σ mean shift: z − k ≈ 1.5 per step reaches h = 8 in ~6 steps.
+    expect(
+        table("cusum", |k| row_stream(k, 1, 1)),
+        &[("stationary", &[]), ("mean", &[308]), ("variance", &[307]), ("shape", &[])],
+    );
 }
 
 #[test]
-fn scalar_detectors() {
-    for id in ["cusum", "page-hinkley", "adwin", "crl-unsup", "policy-distance", "bocpd"] {
-        let t = table(id, |k| row_stream(k, 1, 1));
-        println!("{id}: {}", show(&t));
-    }
+fn page_hinkley_on_standard_streams() {
+    // A mean detector: after a variance shift (σ 1 → 3) the sums keep
+    // leaving the band, so it re-alarms every ~30 steps.
+    expect(
+        table("page-hinkley", |k| row_stream(k, 1, 1)),
+        &[
+            ("stationary", &[]),
+            ("mean", &[311]),
+            ("variance", &[304, 336, 368, 399, 429, 473, 503, 533, 570]),
+            ("shape", &[]),
+        ],
+    );
 }
 
 #[test]
-fn vector_detectors() {
-    for id in ["bocpd", "wmmd", "perm-kl", "odcp"] {
-        let t = table(id, |k| row_stream(k, 2, 2));
-        println!("{id}: {}", show(&t));
-    }
+fn adwin_on_standard_streams() {
+    // Checks every 32 steps (clock), Hoeffding-type bound: slow but quiet.
+    expect(
+        table("adwin", |k| row_stream(k, 1, 1)),
+        &[("stationary", &[]), ("mean", &[383]), ("variance", &[]), ("shape", &[])],
+    );
 }
 
 #[test]
-fn episode_detectors() {
-    for (id, dim, len) in [("mmd", 2, 20), ("behaviour-w1", 3, 16), ("surprise-welch", 1, 32)] {
-        let t = table(id, |k| episode_stream(k, dim, len, 3));
-        println!("{id}: {}", show(&t));
-    }
+fn crl_unsup_on_standard_streams() {
+    // Triggers on reward *drops* only: the +2 shift is an improvement; the
+    // variance shift brings short dips below −1.5.
+    expect(
+        table("crl-unsup", |k| row_stream(k, 1, 1)),
+        &[("stationary", &[]), ("mean", &[]), ("variance", &[307, 393, 473, 525, 575]), ("shape", &[])],
+    );
 }
 
 #[test]
-fn dynamics_residual_detector() {
-    for rule in ["rule=f-test", "rule=threshold"] {
-        let t: Vec<_> = KINDS
+fn policy_distance_on_standard_streams() {
+    // The thesis's 3σ rule on a 250-window: 0.27 % of stationary values lie
+    // outside (one false alarm at 379 in 350 tested values); after a mean
+    // shift the window absorbs the new level after a few alarms.
+    expect(
+        table("policy-distance", |k| row_stream(k, 1, 1)),
+        &[
+            ("stationary", &[379]),
+            ("mean", &[323, 379]),
+            (
+                "variance",
+                &[301, 304, 307, 309, 313, 320, 323, 327, 330, 335, 348, 361, 368, 371, 379, 392, 412],
+            ),
+            ("shape", &[]),
+        ],
+    );
+}
+
+#[test]
+fn bocpd_on_standard_streams() {
+    expect(
+        table("bocpd", |k| row_stream(k, 1, 1)),
+        &[("stationary", &[]), ("mean", &[311]), ("variance", &[304]), ("shape", &[])],
+    );
+    expect(
+        table("bocpd", |k| row_stream(k, 2, 2)),
+        &[("stationary", &[]), ("mean", &[304]), ("variance", &[302]), ("shape", &[])],
+    );
+}
+
+#[test]
+fn windowed_two_sample_detectors_on_standard_streams() {
+    // Tests every 25 rows of 50 vs 50: the first test with a fully changed
+    // recent window is at 349; WMMD's recency weights see it at 324.
+    expect(
+        table("wmmd", |k| row_stream(k, 2, 2)),
+        &[("stationary", &[]), ("mean", &[324]), ("variance", &[324]), ("shape", &[])],
+    );
+    // k-NN KL also sees the bimodal shape shift.
+    expect(
+        table("perm-kl", |k| row_stream(k, 2, 2)),
+        &[("stationary", &[]), ("mean", &[349]), ("variance", &[349]), ("shape", &[349])],
+    );
+    expect(
+        table("odcp", |k| row_stream(k, 2, 2)),
+        &[("stationary", &[]), ("mean", &[308]), ("variance", &[308]), ("shape", &[])],
+    );
+}
+
+#[test]
+fn thesis_p_value_detectors_on_standard_streams() {
+    // Faithful rules (α = 0.05 at every update): on stationary streams they
+    // fire at about the nominal 5 % of tests (2/50, 3/59, 4/59 here); each
+    // sees the mean shift at episode 30–31.
+    expect(
+        table("mmd", |k| episode_stream(k, 2, 20, 3)),
+        &[("stationary", &[16, 50]), ("mean", &[16, 31, 50]), ("variance", &[16, 30, 50]), ("shape", &[16, 51])],
+    );
+    expect(
+        table("behaviour-w1", |k| episode_stream(k, 3, 16, 3)),
+        &[
+            ("stationary", &[10, 42, 57]),
+            ("mean", &[10, 30, 42, 57]),
+            ("variance", &[10, 30, 42, 57]),
+            ("shape", &[10]),
+        ],
+    );
+    expect(
+        table("surprise-welch", |k| episode_stream(k, 1, 32, 3)),
+        &[
+            ("stationary", &[8, 9, 21, 36]),
+            ("mean", &[8, 9, 21, 30, 36]),
+            ("variance", &[8, 9, 21, 36]),
+            ("shape", &[8, 9, 21, 49]),
+        ],
+    );
+}
+
+#[test]
+fn dynamics_residual_on_dynamics_streams() {
+    let run = |rule: &str| -> Table {
+        KINDS
             .iter()
             .map(|k| (*k, alarms("dynamics-residual", &["state_dim=2", rule], &dynamics_stream(k, 4))))
-            .collect();
-        println!("{rule}: {}", show(&t));
-    }
+            .collect()
+    };
+    // The F-test rule catches every change at its first episode (30) and
+    // stays quiet on the stationary stream (variance ×16 gives q ≈ 16 > 10).
+    expect(
+        run("rule=f-test"),
+        &[("stationary", &[]), ("mean", &[30]), ("variance", &[30]), ("shape", &[30])],
+    );
+    // The fixed log10 q > 4 rule of the noise-free study cannot fire on noisy
+    // transitions: q is capped near 1 + δ²/σ² (findings: "F1 0 on every one").
+    expect(
+        run("rule=threshold"),
+        &[("stationary", &[]), ("mean", &[]), ("variance", &[]), ("shape", &[])],
+    );
 }

@@ -9,6 +9,25 @@
 //!
 //! Observations are flat `Vec<f32>` in row-major order of the observation
 //! space's shape (images: `H × W × C`, values as stored by the environment).
+//!
+//! ```
+//! use nsrl_envs::{registry, Action, Env};
+//! // Table 3.1's CartPole: hidden (gravity, masspole, force_mag) change at
+//! // episodes 500 and 1000; the agent sees only the 4 state variables.
+//! let mut env = registry::make("cartpole-ns", 0).unwrap();
+//! let (obs, info) = env.reset(Some(42)).unwrap();
+//! assert_eq!((obs.len(), info.stage), (4, 0));
+//! let step = env.step(&Action::Discrete(1)).unwrap();
+//! assert_eq!(step.reward, 1.0);
+//! assert_eq!(env.change_points(), vec![500, 1000]); // ground truth, for the runner
+//! ```
+//!
+//! Modules: [`env`] (the trait), [`space`], [`classic`] (native
+//! environments), [`params`] (hidden-parameter tables), [`schedule`] (the
+//! hidden schedule and its wrapper), [`wrappers`] (`TimeLimit`,
+//! `EpisodeStatistics`), [`vector`] (vector envs, same-step autoreset),
+//! [`registry`] (ids and presets), [`checker`] (`check_env`), [`gym`] (the
+//! Gymnasium bridge).
 #![warn(missing_docs)]
 
 pub mod checker;

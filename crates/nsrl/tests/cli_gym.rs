@@ -102,3 +102,101 @@ fn bench_env_reports_bridge_and_python_loop_rates() {
     }
     assert_eq!(v["vector_num_envs"], 2);
 }
+
+fn python_has(module: &str) -> bool {
+    let python = std::env::var("NSRL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&python)
+        .args(["-c", &format!("import {module}")])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if !ok {
+        eprintln!(
+            "SKIPPED: Python module '{module}' is not importable by {python}; \
+             install it with: python3 -m pip install -r python/requirements.txt"
+        );
+    }
+    ok
+}
+
+/// `nsrl run` of ppo and darl on a bridged preset, with the preset's stages
+/// compressed to changes at episodes 4 and 8 of 12 so the smoke run meets
+/// both changes.
+fn smoke_run(preset: &str, stages: &str) {
+    let d = std::env::temp_dir().join(format!("nsrl-cli-gym-{}-{preset}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    let text = format!(
+        r#"name = "smoke-{preset}"
+env = "{preset}"
+episodes = 12
+seeds = 1
+methods = ["ppo", "darl"]
+
+[env_overrides.schedule]
+unit = "episodes"
+change_points = [4, 8]
+stages = {stages}
+
+[darl]
+policy_window = 10
+"#
+    );
+    let f = d.join("exp.toml");
+    std::fs::write(&f, text).unwrap();
+    let out = d.join("out");
+    let o = nsrl(&[
+        "run",
+        f.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "1",
+    ]);
+    assert!(
+        o.status.success(),
+        "{preset}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for m in ["ppo", "darl"] {
+        let eps =
+            std::fs::read_to_string(out.join(format!("{preset}__{m}__0/episodes.csv"))).unwrap();
+        let rows: Vec<&str> = eps.lines().skip(1).collect();
+        assert!(rows.len() >= 12, "{preset} {m}: {} episodes", rows.len());
+        let stages: Vec<&str> = rows.iter().map(|r| r.split(',').nth(3).unwrap()).collect();
+        assert!(stages.contains(&"2"), "{preset} {m}: stages {stages:?}");
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn nsrl_run_smoke_lunarlander_ns() {
+    if python_has("Box2D") {
+        smoke_run(
+            "lunarlander-ns",
+            "[{ enable_wind = 0.0, wind_power = 0.0 }, { enable_wind = 1.0, wind_power = 5.0 }, \
+             { enable_wind = 1.0, wind_power = 10.0 }]",
+        );
+    }
+}
+
+#[test]
+fn nsrl_run_smoke_minigrid_ns() {
+    if python_has("minigrid") {
+        smoke_run(
+            "minigrid-ns",
+            "[{ layout = 0.0 }, { layout = 1.0 }, { layout = 2.0 }]",
+        );
+    }
+}
+
+#[test]
+fn nsrl_run_smoke_vizdoom_ns() {
+    if python_has("vizdoom") {
+        smoke_run(
+            "vizdoom-ns",
+            "[{ scenario = 0.0, light = 1.0 }, { scenario = 1.0, light = 1.0 }, \
+             { scenario = 1.0, light = 0.5 }]",
+        );
+    }
+}

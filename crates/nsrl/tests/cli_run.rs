@@ -76,13 +76,29 @@ fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
     ];
     let f = tiny_experiment(&d, "tiny", &methods, 120);
     let out = d.join("out");
-    let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "2"]);
+    let o = nsrl(&[
+        "run",
+        f.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("| darl |") && stdout.contains("report: "), "{stdout}");
+    assert!(
+        stdout.contains("| darl |") && stdout.contains("report: "),
+        "{stdout}"
+    );
     for m in methods {
         let run = out.join(format!("cartpole__{m}__0"));
-        for f in ["config.toml", "episodes.csv", "detections.csv", "updates.csv", "run.json"] {
+        for f in [
+            "config.toml",
+            "episodes.csv",
+            "detections.csv",
+            "updates.csv",
+            "run.json",
+        ] {
             assert!(run.join(f).exists(), "{m}: {f} missing");
         }
         let eps = lines(&run.join("episodes.csv"));
@@ -94,9 +110,15 @@ fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
         assert_eq!(det[0], "update,episode,env_step,p_value,score,extent");
         if m.ends_with("-oracle") || m == "gem" {
             // Oracle: declared at the first update after which episode c began.
-            let eps_at: Vec<u64> = det[1..].iter().map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+            let eps_at: Vec<u64> = det[1..]
+                .iter()
+                .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+                .collect();
             assert_eq!(eps_at.len(), 2, "{m}: {det:?}");
-            assert!(eps_at[0] >= 40 && eps_at[0] < 50 && eps_at[1] >= 80 && eps_at[1] < 90, "{m}: {eps_at:?}");
+            assert!(
+                eps_at[0] >= 40 && eps_at[0] < 50 && eps_at[1] >= 80 && eps_at[1] < 90,
+                "{m}: {eps_at:?}"
+            );
         }
         if m == "ppo" {
             assert_eq!(det.len(), 1, "ppo detects nothing");
@@ -106,12 +128,25 @@ fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
     // (findings/dynamics-residual-study.md: q ≥ 10^5.6 at the first changed
     // episode).
     let det = lines(&out.join("cartpole__darl-plus__0/detections.csv"));
-    let first: Vec<u64> = det[1..].iter().map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
-    assert!(first.iter().any(|&e| (40..=45).contains(&e)), "darl-plus detections {first:?}");
+    let first: Vec<u64> = det[1..]
+        .iter()
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        first.iter().any(|&e| (40..=45).contains(&e)),
+        "darl-plus detections {first:?}"
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let m0 = &summary["methods"][0];
-    for k in ["f1", "precision", "recall", "detections", "cumulative_reward", "mean_return_after_first_change"] {
+    for k in [
+        "f1",
+        "precision",
+        "recall",
+        "detections",
+        "cumulative_reward",
+        "mean_return_after_first_change",
+    ] {
         assert!(m0.get(k).is_some(), "summary lacks {k}");
     }
     assert!(summary["wall_s"].as_f64().unwrap() > 0.0);
@@ -134,7 +169,14 @@ fn a_killed_run_resumes_keeping_its_episodes_and_finished_runs() {
     let out = d.join("out");
     // Finish ppo first (one job, ppo first), then kill during darl.
     let mut child = Command::new(env!("CARGO_BIN_EXE_nsrl"))
-        .args(["run", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "1"])
+        .args([
+            "run",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
         .env("RAYON_NUM_THREADS", "1")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
@@ -144,7 +186,9 @@ fn a_killed_run_resumes_keeping_its_episodes_and_finished_runs() {
     let t0 = std::time::Instant::now();
     loop {
         std::thread::sleep(std::time::Duration::from_millis(50));
-        let n = std::fs::read_to_string(&darl_eps).map(|t| t.lines().count()).unwrap_or(0);
+        let n = std::fs::read_to_string(&darl_eps)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
         if n > 50 {
             break;
         }
@@ -177,20 +221,40 @@ fn a_killed_run_resumes_keeping_its_episodes_and_finished_runs() {
 fn bad_input_is_one_line_and_exit_code_2() {
     let d = tmp("bad");
     let check = |o: Output, needles: &[&str]| {
-        assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         let e = String::from_utf8_lossy(&o.stderr);
         assert_eq!(e.trim().lines().count(), 1, "{e}");
         for n in needles {
             assert!(e.contains(n), "{e} lacks {n}");
         }
     };
-    check(nsrl(&["run", "--preset", "chapter9"]), &["chapter9", "chapter3-cartpole", "chapter3-frequency"]);
     check(
-        nsrl(&["run", "--preset", "chapter3-cartpole", "--methods", "darl,dral"]),
+        nsrl(&["run", "--preset", "chapter9"]),
+        &["chapter9", "chapter3-cartpole", "chapter3-frequency"],
+    );
+    check(
+        nsrl(&[
+            "run",
+            "--preset",
+            "chapter3-cartpole",
+            "--methods",
+            "darl,dral",
+        ]),
         &["dral", "darl-plus", "crl-unsup"],
     );
     check(
-        nsrl(&["run", "--preset", "chapter3-cartpole", "--methods", "darl-oracle"]),
+        nsrl(&[
+            "run",
+            "--preset",
+            "chapter3-cartpole",
+            "--methods",
+            "darl-oracle",
+        ]),
         &["darl-oracle", "not part of", "darl-plus"],
     );
     let f = tiny_experiment(&d, "x", &["ppo"], 120);
@@ -198,10 +262,19 @@ fn bad_input_is_one_line_and_exit_code_2() {
     std::fs::write(&f, text.replace("tolerance = 25", "tolerence = 25")).unwrap();
     check(nsrl(&["run", f.to_str().unwrap()]), &["tolerence"]);
     std::fs::write(&f, text.replace("policy_window = 10", "policy_window = 1")).unwrap();
-    check(nsrl(&["run", f.to_str().unwrap()]), &["darl.policy_window", "2..=100000"]);
+    check(
+        nsrl(&["run", f.to_str().unwrap()]),
+        &["darl.policy_window", "2..=100000"],
+    );
     std::fs::write(&f, text.replace("episodes = 120", "episodes = 5")).unwrap();
-    check(nsrl(&["run", f.to_str().unwrap()]), &["episodes", "10..=1000000"]);
-    check(nsrl(&["run", "--resume", d.join("nothing").to_str().unwrap()]), &["experiment.toml"]);
+    check(
+        nsrl(&["run", f.to_str().unwrap()]),
+        &["episodes", "10..=1000000"],
+    );
+    check(
+        nsrl(&["run", "--resume", d.join("nothing").to_str().unwrap()]),
+        &["experiment.toml"],
+    );
     check(nsrl(&["report", d.to_str().unwrap()]), &["experiment.toml"]);
     std::fs::remove_dir_all(&d).ok();
 }

@@ -3,6 +3,7 @@
 //! observation encoder and decoder (§6.3, Table 6.1; SOURCES.md "PlaNet").
 
 use super::layers::{Conv2d, Conv2dConfig, ConvImpl, ConvTranspose2d, ConvTranspose2dConfig};
+use super::Activation;
 use candle_core::{bail, Module, Result, Tensor};
 use candle_nn::{linear, Linear, VarBuilder};
 
@@ -12,7 +13,11 @@ fn as_images(x: &Tensor, (c, h, w): (usize, usize, usize)) -> Result<Tensor> {
     match x.rank() {
         4 => Ok(x.clone()),
         2 if x.dim(1)? == c * h * w => x.reshape((x.dim(0)?, c, h, w)),
-        _ => bail!("image encoder: expected (b, {c}, {h}, {w}) or (b, {}) input, got {:?}", c * h * w, x.dims()),
+        _ => bail!(
+            "image encoder: expected (b, {c}, {h}, {w}) or (b, {}) input, got {:?}",
+            c * h * w,
+            x.dims()
+        ),
     }
 }
 
@@ -45,18 +50,33 @@ impl ThesisEncoder {
         if c == 0 || h == 0 || w == 0 || out_dim == 0 {
             bail!("ThesisEncoder: in_shape {in_shape:?} and out_dim {out_dim} must be positive");
         }
-        let cfg = Conv2dConfig { stride: 2, padding: 1, bias: true };
+        let cfg = Conv2dConfig {
+            stride: 2,
+            padding: 1,
+            bias: true,
+        };
         let mut convs = Vec::with_capacity(Self::LAYERS);
         let mut ch = c;
         for i in 0..Self::LAYERS {
-            convs.push(Conv2d::new(vb.pp(format!("conv{}", i + 1)), ch, Self::MAPS, 3, cfg)?);
+            convs.push(Conv2d::new(
+                vb.pp(format!("conv{}", i + 1)),
+                ch,
+                Self::MAPS,
+                3,
+                cfg,
+            )?);
             ch = Self::MAPS;
             h = (h + 2 - 3) / 2 + 1;
             w = (w + 2 - 3) / 2 + 1;
         }
         let features = ch * h * w;
         let head = linear(features, out_dim, vb.pp("head"))?;
-        Ok(Self { convs, head, in_shape, features })
+        Ok(Self {
+            convs,
+            head,
+            in_shape,
+            features,
+        })
     }
 
     /// The same encoder running on the given convolution implementation.
@@ -80,7 +100,7 @@ impl Module for ThesisEncoder {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = as_images(x, self.in_shape)?;
         for conv in &self.convs {
-            h = conv.forward(&h)?.relu()?;
+            h = conv.forward_act(&h, Activation::Relu)?;
         }
         self.head.forward(&h.flatten_from(1)?)
     }
@@ -105,18 +125,32 @@ impl PlanetEncoder {
     /// 3×64×64); `h` and `w` must be at least 46 so the last layer has output.
     pub fn new(vb: VarBuilder, in_shape: (usize, usize, usize)) -> Result<Self> {
         let (mut ch, mut h, mut w) = in_shape;
-        let cfg = Conv2dConfig { stride: 2, padding: 0, bias: true };
+        let cfg = Conv2dConfig {
+            stride: 2,
+            padding: 0,
+            bias: true,
+        };
         let mut convs = Vec::with_capacity(4);
         for (i, &out) in Self::CHANNELS.iter().enumerate() {
             if h < 4 || w < 4 || ch == 0 {
                 bail!("PlanetEncoder: input {in_shape:?} is too small for 4 stride-2 k4 convs (need h, w >= 46)");
             }
-            convs.push(Conv2d::new(vb.pp(format!("conv{}", i + 1)), ch, out, 4, cfg)?);
+            convs.push(Conv2d::new(
+                vb.pp(format!("conv{}", i + 1)),
+                ch,
+                out,
+                4,
+                cfg,
+            )?);
             ch = out;
             h = (h - 4) / 2 + 1;
             w = (w - 4) / 2 + 1;
         }
-        Ok(Self { convs, in_shape, out_dim: ch * h * w })
+        Ok(Self {
+            convs,
+            in_shape,
+            out_dim: ch * h * w,
+        })
     }
 
     /// The same encoder running on the given convolution implementation.
@@ -135,7 +169,7 @@ impl Module for PlanetEncoder {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = as_images(x, self.in_shape)?;
         for conv in &self.convs {
-            h = conv.forward(&h)?.relu()?;
+            h = conv.forward_act(&h, Activation::Relu)?;
         }
         h.flatten_from(1)
     }
@@ -160,16 +194,29 @@ impl PlanetDecoder {
     /// state 30) to `out_channels` × 64 × 64 images.
     pub fn new(vb: VarBuilder, in_dim: usize, out_channels: usize) -> Result<Self> {
         if in_dim == 0 || out_channels == 0 {
-            bail!("PlanetDecoder: in_dim {in_dim} and out_channels {out_channels} must be positive");
+            bail!(
+                "PlanetDecoder: in_dim {in_dim} and out_channels {out_channels} must be positive"
+            );
         }
         let fc = linear(in_dim, Self::EMBED, vb.pp("fc"))?;
-        let cfg = ConvTranspose2dConfig { stride: 2, padding: 0, output_padding: 0, bias: true };
+        let cfg = ConvTranspose2dConfig {
+            stride: 2,
+            padding: 0,
+            output_padding: 0,
+            bias: true,
+        };
         let chans = [Self::EMBED, 128, 64, 32, out_channels];
         let kernels = [5, 5, 6, 6];
         let mut deconvs = Vec::with_capacity(4);
         for i in 0..4 {
             let vbi = vb.pp(format!("deconv{}", i + 1));
-            deconvs.push(ConvTranspose2d::new(vbi, chans[i], chans[i + 1], kernels[i], cfg)?);
+            deconvs.push(ConvTranspose2d::new(
+                vbi,
+                chans[i],
+                chans[i + 1],
+                kernels[i],
+                cfg,
+            )?);
         }
         Ok(Self { fc, deconvs })
     }
@@ -187,10 +234,12 @@ impl Module for PlanetDecoder {
         let mut h = self.fc.forward(z)?.reshape((b, Self::EMBED, 1, 1))?;
         let last = self.deconvs.len() - 1;
         for (i, d) in self.deconvs.iter().enumerate() {
-            h = d.forward(&h)?;
-            if i < last {
-                h = h.relu()?;
-            }
+            let act = if i < last {
+                Activation::Relu
+            } else {
+                Activation::Identity
+            };
+            h = d.forward_act(&h, act)?;
         }
         Ok(h)
     }

@@ -29,18 +29,26 @@ impl SeededVarMap {
         let n = shape.elem_count();
         let mut rng = self.rng.lock().expect("seeded var map rng poisoned");
         let uniform = |rng: &mut ChaCha8Rng, lo: f64, up: f64| -> Vec<f64> {
-            (0..n).map(|_| lo + (up - lo) * rng.random::<f64>()).collect()
+            (0..n)
+                .map(|_| lo + (up - lo) * rng.random::<f64>())
+                .collect()
         };
         let normal = |rng: &mut ChaCha8Rng, mean: f64, std: f64| -> Vec<f64> {
             (0..n)
-                .map(|_| mean + std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng))
+                .map(|_| {
+                    mean + std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng)
+                })
                 .collect()
         };
         match init {
             Init::Const(v) => vec![v; n],
             Init::Uniform { lo, up } => uniform(&mut rng, lo, up),
             Init::Randn { mean, stdev } => normal(&mut rng, mean, stdev),
-            Init::Kaiming { dist, fan, non_linearity } => {
+            Init::Kaiming {
+                dist,
+                fan,
+                non_linearity,
+            } => {
                 // Same formula as candle_nn::Init::var.
                 let std = non_linearity.gain() / (fan.for_shape(shape) as f64).sqrt();
                 match dist {
@@ -77,7 +85,11 @@ impl SimpleBackend for SeededVarMap {
     }
 
     fn contains_tensor(&self, name: &str) -> bool {
-        self.map.data().lock().expect("var map poisoned").contains_key(name)
+        self.map
+            .data()
+            .lock()
+            .expect("var map poisoned")
+            .contains_key(name)
     }
 }
 
@@ -94,9 +106,16 @@ impl SimpleBackend for SeededVarMap {
 /// let get = |m: &candle_nn::VarMap| m.data().lock().unwrap()["head.weight"].to_vec2::<f32>().unwrap();
 /// assert_eq!(get(&map_a), get(&map_b));
 /// ```
-pub fn seeded_var_builder(seed: u64, dtype: DType, device: &Device) -> (VarMap, VarBuilder<'static>) {
+pub fn seeded_var_builder(
+    seed: u64,
+    dtype: DType,
+    device: &Device,
+) -> (VarMap, VarBuilder<'static>) {
     let map = VarMap::new();
-    let backend = SeededVarMap { map: map.clone(), rng: Mutex::new(ChaCha8Rng::seed_from_u64(seed)) };
+    let backend = SeededVarMap {
+        map: map.clone(),
+        rng: Mutex::new(ChaCha8Rng::seed_from_u64(seed)),
+    };
     let vb = VarBuilder::from_backend(Box::new(backend), dtype, device.clone());
     (map, vb)
 }

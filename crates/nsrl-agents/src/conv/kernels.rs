@@ -266,7 +266,18 @@ pub(crate) fn conv_fwd<T: Elem>(x: &[T], wt: &[T], batch: usize, o: usize, g: &G
             let dst = &mut y[b0 * o * l..][..o * l];
             matmul(o, nl, ckk, dst, nl, false, wt, (ckk, 1), &cols, (nl, 1));
         } else {
-            matmul(o, nl, ckk, &mut out, nl, false, wt, (ckk, 1), &cols, (nl, 1));
+            matmul(
+                o,
+                nl,
+                ckk,
+                &mut out,
+                nl,
+                false,
+                wt,
+                (ckk, 1),
+                &cols,
+                (nl, 1),
+            );
             scatter(&out, b0, n, o, l, &mut y);
         }
         b0 += n;
@@ -300,7 +311,18 @@ pub(crate) fn conv_bwd_input<T: Elem>(
             &gyc
         };
         // dcols (ckk × nl) = wᵀ (ckk × o) · gy (o × nl)
-        matmul(ckk, nl, o, &mut dcols, nl, false, wt, (1, ckk), rhs, (nl, 1));
+        matmul(
+            ckk,
+            nl,
+            o,
+            &mut dcols,
+            nl,
+            false,
+            wt,
+            (1, ckk),
+            rhs,
+            (nl, 1),
+        );
         col2im(&dcols, b0, n, g, &mut gx);
         b0 += n;
     }
@@ -361,8 +383,8 @@ mod tests {
                                     {
                                         continue;
                                     }
-                                    let xv = x[((b * g.c + c) * g.h + iy as usize) * g.w
-                                        + ix as usize];
+                                    let xv =
+                                        x[((b * g.c + c) * g.h + iy as usize) * g.w + ix as usize];
                                     let wv = w[((oc * g.c + c) * g.kh + i) * g.kw + j];
                                     acc += xv * wv;
                                 }
@@ -392,10 +414,14 @@ mod tests {
 
     fn data(n: usize, seed: u64) -> Vec<f64> {
         // A small LCG is enough for test data here (values in [-1, 1)).
-        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (0..n)
             .map(|_| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
             })
             .collect()

@@ -2,6 +2,7 @@
 //! `candle_nn`'s, with the same parameter names `weight` and `bias`) running
 //! on nsrl's convolution op, or on candle's own for comparison.
 
+use super::Activation;
 use candle_core::{Module, Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
@@ -29,7 +30,11 @@ pub struct Conv2dConfig {
 
 impl Default for Conv2dConfig {
     fn default() -> Self {
-        Self { stride: 1, padding: 0, bias: true }
+        Self {
+            stride: 1,
+            padding: 0,
+            bias: true,
+        }
     }
 }
 
@@ -48,7 +53,12 @@ pub struct ConvTranspose2dConfig {
 
 impl Default for ConvTranspose2dConfig {
     fn default() -> Self {
-        Self { stride: 1, padding: 0, output_padding: 0, bias: true }
+        Self {
+            stride: 1,
+            padding: 0,
+            output_padding: 0,
+            bias: true,
+        }
     }
 }
 
@@ -56,7 +66,10 @@ impl Default for ConvTranspose2dConfig {
 /// in ±1/√fan_in (kaiming-uniform with a = √5 reduces to this bound).
 fn torch_uniform(fan_in: usize) -> Init {
     let bound = 1.0 / (fan_in.max(1) as f64).sqrt();
-    Init::Uniform { lo: -bound, up: bound }
+    Init::Uniform {
+        lo: -bound,
+        up: bound,
+    }
 }
 
 /// candle's own per-channel bias add (the baseline path).
@@ -90,14 +103,24 @@ impl Conv2d {
             candle_core::bail!("Conv2d: stride must be at least 1, got 0");
         }
         let init = torch_uniform(in_channels * kernel * kernel);
-        let weight = vb.get_with_hints((out_channels, in_channels, kernel, kernel), "weight", init)?;
-        let bias = if cfg.bias { Some(vb.get_with_hints(out_channels, "bias", init)?) } else { None };
+        let weight =
+            vb.get_with_hints((out_channels, in_channels, kernel, kernel), "weight", init)?;
+        let bias = if cfg.bias {
+            Some(vb.get_with_hints(out_channels, "bias", init)?)
+        } else {
+            None
+        };
         Ok(Self::from_parts(weight, bias, cfg))
     }
 
     /// Wraps existing tensors (weight `(out, in, kh, kw)`, bias `(out)`).
     pub fn from_parts(weight: Tensor, bias: Option<Tensor>, cfg: Conv2dConfig) -> Self {
-        Self { weight, bias, cfg, imp: ConvImpl::Auto }
+        Self {
+            weight,
+            bias,
+            cfg,
+            imp: ConvImpl::Auto,
+        }
     }
 
     /// The same layer running on the given implementation.
@@ -117,16 +140,27 @@ impl Conv2d {
     }
 }
 
-impl Module for Conv2d {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let Conv2dConfig { stride, padding, .. } = self.cfg;
+impl Conv2d {
+    /// `act(conv(x) + bias)`, fused into one op on CPU.
+    pub fn forward_act(&self, x: &Tensor, act: Activation) -> Result<Tensor> {
+        let Conv2dConfig {
+            stride, padding, ..
+        } = self.cfg;
         match self.imp {
-            ConvImpl::Auto => super::conv2d(x, &self.weight, self.bias.as_ref(), stride, padding),
+            ConvImpl::Auto => {
+                super::conv2d_act(x, &self.weight, self.bias.as_ref(), stride, padding, act)
+            }
             ConvImpl::Candle => {
                 let y = x.conv2d(&self.weight, padding, stride, 1, 1)?;
-                candle_bias(y, self.bias.as_ref())
+                super::activate(candle_bias(y, self.bias.as_ref())?, act)
             }
         }
+    }
+}
+
+impl Module for Conv2d {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward_act(x, Activation::Identity)
     }
 }
 
@@ -159,14 +193,24 @@ impl ConvTranspose2d {
             );
         }
         let init = torch_uniform(out_channels * kernel * kernel);
-        let weight = vb.get_with_hints((in_channels, out_channels, kernel, kernel), "weight", init)?;
-        let bias = if cfg.bias { Some(vb.get_with_hints(out_channels, "bias", init)?) } else { None };
+        let weight =
+            vb.get_with_hints((in_channels, out_channels, kernel, kernel), "weight", init)?;
+        let bias = if cfg.bias {
+            Some(vb.get_with_hints(out_channels, "bias", init)?)
+        } else {
+            None
+        };
         Ok(Self::from_parts(weight, bias, cfg))
     }
 
     /// Wraps existing tensors (weight `(in, out, kh, kw)`, bias `(out)`).
     pub fn from_parts(weight: Tensor, bias: Option<Tensor>, cfg: ConvTranspose2dConfig) -> Self {
-        Self { weight, bias, cfg, imp: ConvImpl::Auto }
+        Self {
+            weight,
+            bias,
+            cfg,
+            imp: ConvImpl::Auto,
+        }
     }
 
     /// The same layer running on the given implementation.
@@ -186,22 +230,30 @@ impl ConvTranspose2d {
     }
 }
 
-impl Module for ConvTranspose2d {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let ConvTranspose2dConfig { stride, padding, output_padding, .. } = self.cfg;
+impl ConvTranspose2d {
+    /// `act(conv_transpose(x) + bias)`, fused into one op on CPU.
+    pub fn forward_act(&self, x: &Tensor, act: Activation) -> Result<Tensor> {
+        let ConvTranspose2dConfig {
+            stride,
+            padding,
+            output_padding,
+            ..
+        } = self.cfg;
+        let (w, b) = (&self.weight, self.bias.as_ref());
         match self.imp {
-            ConvImpl::Auto => super::conv_transpose2d(
-                x,
-                &self.weight,
-                self.bias.as_ref(),
-                stride,
-                padding,
-                output_padding,
-            ),
+            ConvImpl::Auto => {
+                super::conv_transpose2d_act(x, w, b, stride, padding, output_padding, act)
+            }
             ConvImpl::Candle => {
-                let y = x.conv_transpose2d(&self.weight, padding, output_padding, stride, 1)?;
-                candle_bias(y, self.bias.as_ref())
+                let y = x.conv_transpose2d(w, padding, output_padding, stride, 1)?;
+                super::activate(candle_bias(y, b)?, act)
             }
         }
+    }
+}
+
+impl Module for ConvTranspose2d {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward_act(x, Activation::Identity)
     }
 }

@@ -48,16 +48,19 @@
 //! ```
 
 mod encoders;
+mod fused;
 mod init;
 mod kernels;
 mod layers;
 mod op;
 
 pub use encoders::{PlanetDecoder, PlanetEncoder, ThesisEncoder};
+pub use fused::Activation;
 pub use init::seeded_var_builder;
 pub use layers::{Conv2d, Conv2dConfig, ConvImpl, ConvTranspose2d, ConvTranspose2dConfig};
 
 use candle_core::{bail, Result, Tensor};
+use fused::LayerOp;
 use kernels::Geom;
 use op::{ConvOp, Kind};
 
@@ -79,6 +82,19 @@ pub fn conv2d(
     stride: usize,
     padding: usize,
 ) -> Result<Tensor> {
+    conv2d_act(x, w, bias, stride, padding, Activation::Identity)
+}
+
+/// [`conv2d`] followed by an activation, fused into one op on CPU (the bias
+/// and ReLU are applied in place, and their backward costs one pass).
+pub fn conv2d_act(
+    x: &Tensor,
+    w: &Tensor,
+    bias: Option<&Tensor>,
+    stride: usize,
+    padding: usize,
+    act: Activation,
+) -> Result<Tensor> {
     let (_, c, h, wd) = x.dims4()?;
     let (o, c2, kh, kw) = w.dims4()?;
     if c != c2 {
@@ -87,17 +103,34 @@ pub fn conv2d(
     if stride == 0 {
         bail!("conv2d: stride must be at least 1, got 0");
     }
-    let (Some(oh), Some(ow)) = (conv_out(h, kh, stride, padding), conv_out(wd, kw, stride, padding))
-    else {
-        bail!("conv2d: kernel {kh}×{kw} is larger than the padded input {h}×{wd} (padding {padding})");
+    let (Some(oh), Some(ow)) = (
+        conv_out(h, kh, stride, padding),
+        conv_out(wd, kw, stride, padding),
+    ) else {
+        bail!(
+            "conv2d: kernel {kh}×{kw} is larger than the padded input {h}×{wd} (padding {padding})"
+        );
     };
-    let y = if x.device().is_cpu() {
-        let geom = Geom { c, h, w: wd, kh, kw, stride, pad: padding, oh, ow };
-        ConvOp { kind: Kind::Fwd, geom }.apply(x, w)?
+    if x.device().is_cpu() {
+        let geom = Geom {
+            c,
+            h,
+            w: wd,
+            kh,
+            kw,
+            stride,
+            pad: padding,
+            oh,
+            ow,
+        };
+        let conv = ConvOp {
+            kind: Kind::Fwd,
+            geom,
+        };
+        LayerOp { conv, act }.apply(x, w, &bias_or_zeros(bias, o, x)?)
     } else {
-        x.conv2d(w, padding, stride, 1, 1)?
-    };
-    add_bias(y, bias, o)
+        activate(add_bias(x.conv2d(w, padding, stride, 1, 1)?, bias, o)?, act)
+    }
 }
 
 /// 2-D transposed convolution `x (b, c_in, h, w)` with `w (c_in, c_out, kh,
@@ -114,6 +147,27 @@ pub fn conv_transpose2d(
     stride: usize,
     padding: usize,
     output_padding: usize,
+) -> Result<Tensor> {
+    conv_transpose2d_act(
+        x,
+        w,
+        bias,
+        stride,
+        padding,
+        output_padding,
+        Activation::Identity,
+    )
+}
+
+/// [`conv_transpose2d`] followed by an activation, fused into one op on CPU.
+pub fn conv_transpose2d_act(
+    x: &Tensor,
+    w: &Tensor,
+    bias: Option<&Tensor>,
+    stride: usize,
+    padding: usize,
+    output_padding: usize,
+    act: Activation,
 ) -> Result<Tensor> {
     let (_, c_in, h, wd) = x.dims4()?;
     let (c_in2, c_out, kh, kw) = w.dims4()?;
@@ -133,30 +187,62 @@ pub fn conv_transpose2d(
     if oh == 0 || ow == 0 || h == 0 || wd == 0 {
         bail!("conv_transpose2d: empty input or output ({h}×{wd} → {oh}×{ow})");
     }
-    let y = if x.device().is_cpu() {
+    if x.device().is_cpu() {
         // The transposed convolution is the input gradient of the convolution
         // that maps the (c_out, oh, ow) output image onto the (h, w) grid.
-        let geom = Geom { c: c_out, h: oh, w: ow, kh, kw, stride, pad: padding, oh: h, ow: wd };
-        ConvOp { kind: Kind::BwdInput, geom }.apply(x, w)?
+        let geom = Geom {
+            c: c_out,
+            h: oh,
+            w: ow,
+            kh,
+            kw,
+            stride,
+            pad: padding,
+            oh: h,
+            ow: wd,
+        };
+        let conv = ConvOp {
+            kind: Kind::BwdInput,
+            geom,
+        };
+        LayerOp { conv, act }.apply(x, w, &bias_or_zeros(bias, c_out, x)?)
     } else {
-        x.conv_transpose2d(w, padding, output_padding, stride, 1)?
-    };
-    add_bias(y, bias, c_out)
+        let y = x.conv_transpose2d(w, padding, output_padding, stride, 1)?;
+        activate(add_bias(y, bias, c_out)?, act)
+    }
 }
 
-/// Adds a per-channel bias `(o)` to a `(b, o, h, w)` tensor.
+/// Checks a bias has shape `(o)`.
+fn check_bias(bias: &Tensor, o: usize) -> Result<()> {
+    if bias.dims() != [o] {
+        bail!("conv: bias must have shape [{o}], got {:?}", bias.dims());
+    }
+    Ok(())
+}
+
+/// The bias, or zeros (untracked, so no gradient is computed for them).
+fn bias_or_zeros(bias: Option<&Tensor>, o: usize, like: &Tensor) -> Result<Tensor> {
+    match bias {
+        Some(b) => check_bias(b, o).map(|_| b.clone()),
+        None => Tensor::zeros(o, like.dtype(), like.device()),
+    }
+}
+
+/// Adds a per-channel bias `(o)` to a `(b, o, h, w)` tensor with candle's ops.
 fn add_bias(y: Tensor, bias: Option<&Tensor>, o: usize) -> Result<Tensor> {
     match bias {
         None => Ok(y),
         Some(b) => {
-            if b.dims() != [o] {
-                bail!("conv: bias must have shape [{o}], got {:?}", b.dims());
-            }
-            if y.device().is_cpu() {
-                op::BiasAdd::apply(&y, b)
-            } else {
-                y.broadcast_add(&b.reshape((1, o, 1, 1))?)
-            }
+            check_bias(b, o)?;
+            y.broadcast_add(&b.reshape((1, o, 1, 1))?)
         }
+    }
+}
+
+/// Applies an activation with candle's ops.
+fn activate(y: Tensor, act: Activation) -> Result<Tensor> {
+    match act {
+        Activation::Identity => Ok(y),
+        Activation::Relu => y.relu(),
     }
 }

@@ -19,85 +19,6 @@ use super::kernels::{conv_bwd_input, conv_bwd_weight, conv_fwd, Elem, Geom};
 use candle_core::backend::BackendStorage;
 use candle_core::{bail, CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 
-/// Adds a per-channel bias `(o)` to a `(b, o, h, w)` tensor.
-///
-/// candle's own `broadcast_add` would do, but its backward reduces the
-/// gradient over dims (0, 2, 3) with a strided reduction that took 21 ms for a
-/// 64×16×32×40 gradient (more than the whole convolution); this op's backward
-/// sums over the contiguous last axis first.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct BiasAdd;
-
-impl BiasAdd {
-    /// `y + bias` broadcast over batch and space, with autograd.
-    pub fn apply(y: &Tensor, bias: &Tensor) -> Result<Tensor> {
-        y.contiguous()?.apply_op2(&bias.contiguous()?, BiasAdd)
-    }
-
-    fn run<T: Elem>(y: &[T], ly: &Layout, b: &[T], lb: &Layout) -> Result<Vec<T>> {
-        let y = contiguous_slice(y, ly)?;
-        let b = contiguous_slice(b, lb)?;
-        let d = ly.dims();
-        if d.len() != 4 || lb.dims() != [d[1]] {
-            bail!("nsrl bias add: shapes {d:?} and {:?} do not match", lb.dims());
-        }
-        let l = d[2] * d[3];
-        let mut out = y.to_vec();
-        for (i, chunk) in out.chunks_mut(l.max(1)).enumerate() {
-            let v = b[i % d[1]];
-            for o in chunk {
-                *o += v;
-            }
-        }
-        Ok(out)
-    }
-}
-
-impl CustomOp2 for BiasAdd {
-    fn name(&self) -> &'static str {
-        "nsrl-bias-add"
-    }
-
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-    ) -> Result<(CpuStorage, Shape)> {
-        let shape = l1.shape().clone();
-        match (s1, s2) {
-            (CpuStorage::F32(a), CpuStorage::F32(b)) => {
-                Ok((CpuStorage::F32(Self::run(a, l1, b, l2)?), shape))
-            }
-            (CpuStorage::F64(a), CpuStorage::F64(b)) => {
-                Ok((CpuStorage::F64(Self::run(a, l1, b, l2)?), shape))
-            }
-            _ => bail!(
-                "nsrl bias add: arguments must both be f32 or both f64, got {:?} and {:?}",
-                s1.dtype(),
-                s2.dtype()
-            ),
-        }
-    }
-
-    fn bwd(
-        &self,
-        y: &Tensor,
-        bias: &Tensor,
-        _res: &Tensor,
-        grad: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let (b, o, h, w) = grad.dims4()?;
-        let gb = if bias.track_op() {
-            Some(grad.contiguous()?.reshape((b, o, h * w))?.sum(2)?.sum(0)?)
-        } else {
-            None
-        };
-        Ok((y.track_op().then(|| grad.clone()), gb))
-    }
-}
-
 /// Which of the three convolution products an op computes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Kind {
@@ -128,7 +49,14 @@ impl ConvOp {
         Self { kind, ..self }
     }
 
-    fn run<T: Elem>(&self, a: &[T], la: &Layout, b: &[T], lb: &Layout) -> Result<(Vec<T>, Shape)> {
+    /// Runs the product on contiguous slices, returning the result and its shape.
+    pub fn run<T: Elem>(
+        &self,
+        a: &[T],
+        la: &Layout,
+        b: &[T],
+        lb: &Layout,
+    ) -> Result<(Vec<T>, Shape)> {
         let a = contiguous_slice(a, la)?;
         let b = contiguous_slice(b, lb)?;
         let g = &self.geom;
@@ -158,7 +86,7 @@ impl ConvOp {
 
 /// The contiguous slice a layout describes (the op's callers make arguments
 /// contiguous, so anything else is a bug worth an error, not a copy).
-fn contiguous_slice<'a, T>(s: &'a [T], l: &Layout) -> Result<&'a [T]> {
+pub(crate) fn contiguous_slice<'a, T>(s: &'a [T], l: &Layout) -> Result<&'a [T]> {
     match l.contiguous_offsets() {
         Some((start, end)) => Ok(&s[start..end]),
         None => bail!("nsrl conv op: argument is not contiguous ({l:?})"),
@@ -218,8 +146,16 @@ impl CustomOp2 for ConvOp {
             Kind::BwdInput => (grad, arg2, grad, arg1),
             Kind::BwdWeight => (arg2, grad, arg1, grad),
         };
-        let g1 = if need1 { Some(self.with(k1).apply(a1, b1)?) } else { None };
-        let g2 = if need2 { Some(self.with(k2).apply(a2, b2)?) } else { None };
+        let g1 = if need1 {
+            Some(self.with(k1).apply(a1, b1)?)
+        } else {
+            None
+        };
+        let g2 = if need2 {
+            Some(self.with(k2).apply(a2, b2)?)
+        } else {
+            None
+        };
         Ok((g1, g2))
     }
 }

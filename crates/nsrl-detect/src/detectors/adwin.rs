@@ -1,12 +1,14 @@
-//! ADWIN (Bifet & Gavaldà 2007) with river's semantics (`river.drift.ADWIN`,
-//! river 0.27): an exponential histogram of buckets (at most `max_buckets`
+//! ADWIN (Bifet & Gavaldà 2007) with river's semantics (`river.drift.ADWIN`;
+//! a port of river 0.21's Cython `adwin_c.pyx`): an exponential histogram of buckets (at most `max_buckets`
 //! per size 2^i), a cut check every `clock` updates once the window is longer
 //! than `grace_period`, the Hoeffding/Bernstein bound
 //! ε = √(2 m⁻¹ σ²_W δ′) + ⅔ δ′ m⁻¹ with δ′ = ln(2 ln|W| / δ) and
 //! m⁻¹ = 1/(n₀ − ℓ + 1) + 1/(n₁ − ℓ + 1) (ℓ = `min_window_length`); on a
 //! cut the oldest buckets are dropped; after a drift the detector starts
 //! afresh at the next update (as river does). Alarm indices agree with
-//! river 0.27 on committed streams (`tests/data/river_streams.json`).
+//! river 0.21 on committed streams (`tests/data/river_streams.json`);
+//! river 0.27 rewrote ADWIN in Rust and cuts earlier on some of them (see
+//! `tests/river.rs`).
 //!
 //! ```
 //! use nsrl_detect::detectors::adwin::AdwinConfig;

@@ -10,8 +10,11 @@
 //! rows when the split estimate is a few rows early, which raised a second,
 //! false alarm on the doc example's stream).
 //!
-//! The third-party implementation uses 1000 permutations; the default here
-//! is 99 to bound the cost per test (≈ splits × permutations Dirichlet
+//! The third-party implementation uses 1000 permutations and α = 0.05; the
+//! defaults here are 199 permutations, to bound the cost per test (the
+//! smallest p-value is 1/200, below α), and
+//! α = 0.01, because the window is tested every 9 rows (α 0.05 gave 4 false
+//! alarms on a stationary stream of 600 rows, `tests/streams.rs`) (≈ splits × permutations Dirichlet
 //! fits). `jitter` > 0 adds seeded N(0, jitter²) noise to each value before
 //! the transform (TCPDBench uses 0.1 against ties); the default 0 keeps the
 //! data as given.
@@ -68,8 +71,8 @@ impl Default for OdcpConfig {
             step: 9,
             max_window: 120,
             min_seg: 5,
-            permutations: 99,
-            alpha: 0.05,
+            permutations: 199,
+            alpha: 0.01,
             jitter: 0.0,
         }
     }

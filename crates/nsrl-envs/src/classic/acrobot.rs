@@ -80,6 +80,9 @@ const AVAIL_TORQUE: [f64; 3] = [-1.0, 0.0, 1.0];
 #[derive(Debug, Clone)]
 pub struct Acrobot {
     p: [f64; 8],
+    /// `(lc1**2, l1**2, lc2**2)` as Python computes them (C `pow`),
+    /// recomputed when a parameter changes.
+    squares: [f64; 3],
     state: [f64; 4],
     rng: ChaCha8Rng,
     phase: Phase,
@@ -93,6 +96,7 @@ impl Acrobot {
         let high = [1.0, 1.0, 1.0, 1.0, MAX_VEL_1 as f32, MAX_VEL_2 as f32];
         Acrobot {
             p: [1.0, 1.0, 1.0, 0.5, 0.5, 1.0, 9.8, 0.2],
+            squares: [0.25, 1.0, 0.25],
             state: [0.0; 4],
             rng: ChaCha8Rng::seed_from_u64(seed),
             phase: Phase::NotReset,
@@ -114,19 +118,20 @@ impl Acrobot {
     /// Gymnasium's `_dsdt` (book version), same operation order, `**2` as `pow`.
     fn dsdt(&self, s: &[f64; 5]) -> [f64; 5] {
         let [l1, m1, m2, lc1, lc2, moi, g, _] = self.p;
+        let [lc1_sq, l1_sq, lc2_sq] = self.squares;
         let (i1, i2) = (moi, moi);
         let a = s[4];
         let (theta1, theta2, dtheta1, dtheta2) = (s[0], s[1], s[2], s[3]);
         let d1 =
-            m1 * pow2(lc1) + m2 * (pow2(l1) + pow2(lc2) + 2.0 * l1 * lc2 * theta2.cos()) + i1 + i2;
-        let d2 = m2 * (pow2(lc2) + l1 * lc2 * theta2.cos()) + i2;
+            m1 * lc1_sq + m2 * (l1_sq + lc2_sq + 2.0 * l1 * lc2 * theta2.cos()) + i1 + i2;
+        let d2 = m2 * (lc2_sq + l1 * lc2 * theta2.cos()) + i2;
         let phi2 = m2 * lc2 * g * (theta1 + theta2 - PI / 2.0).cos();
         let phi1 = -m2 * l1 * lc2 * pow2(dtheta2) * theta2.sin()
             - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * theta2.sin()
             + (m1 * lc1 + m2 * l1) * g * (theta1 - PI / 2.0).cos()
             + phi2;
         let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * pow2(dtheta1) * theta2.sin() - phi2)
-            / (m2 * pow2(lc2) + i2 - pow2(d2) / d1);
+            / (m2 * lc2_sq + i2 - pow2(d2) / d1);
         let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
         [dtheta1, dtheta2, ddtheta1, ddtheta2, 0.0]
     }
@@ -229,6 +234,7 @@ impl Env for Acrobot {
     fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
         let i = check_param("acrobot", &PARAMS, name, value)?;
         self.p[i] = value;
+        self.squares = [pow2(self.p[3]), pow2(self.p[0]), pow2(self.p[4])];
         Ok(())
     }
 

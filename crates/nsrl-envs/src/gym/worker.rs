@@ -1,17 +1,20 @@
 //! One Python worker process: spawn, framed requests with a timeout, the
 //! tail of its stderr, and clean shutdown.
 //!
-//! A reader thread turns the worker's stdout into frames on a channel, so a
-//! request waits with `recv_timeout` and a hung worker is detected within the
-//! configured timeout instead of blocking forever; a second thread keeps the
-//! last lines the worker wrote to stderr so errors can quote them. Once a
-//! worker has failed (crashed, hung, protocol error) every later request
-//! returns the same error: the run stops, it never hangs.
+//! Answers are read in the calling thread (no hand-off per message: a step
+//! costs one round trip and no extra thread wake-up). A watchdog thread per
+//! worker checks every [`WATCH_EVERY`] whether a request has outlived its
+//! deadline and, if so, kills the worker, which ends the blocked read: a hung
+//! worker is detected within the configured timeout instead of blocking
+//! forever. A second thread keeps the last lines the worker wrote to stderr
+//! so errors can quote them. Once a worker has failed (crashed, hung,
+//! protocol error) every later request returns the same error: the run
+//! stops, it never hangs.
 
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Read, Write};
-use std::process::{Child, ChildStdin, Command, Stdio};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -26,12 +29,31 @@ use crate::env::EnvError;
 const STDERR_LINES: usize = 20;
 /// The longest a worker may take to import Gymnasium and make its envs.
 const MIN_STARTUP: Duration = Duration::from_secs(60);
+/// How often the watchdog looks at the deadline.
+const WATCH_EVERY: Duration = Duration::from_millis(20);
+
+/// State shared with the watchdog thread.
+struct Watch {
+    child: Mutex<Child>,
+    /// Deadline of the request in flight, in ms since `epoch` (0: none).
+    deadline_ms: AtomicU64,
+    epoch: Instant,
+    timed_out: AtomicBool,
+    closed: AtomicBool,
+}
+
+impl Watch {
+    fn now_ms(&self) -> u64 {
+        self.epoch.elapsed().as_millis() as u64 + 1
+    }
+}
 
 /// A worker process serving some environments.
 pub(crate) struct Worker {
-    child: Child,
-    stdin: Option<ChildStdin>,
-    frames: Receiver<Result<Vec<u8>, String>>,
+    watch: Arc<Watch>,
+    pid: u32,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
     stderr: Arc<Mutex<VecDeque<String>>>,
     stderr_thread: Option<JoinHandle<()>>,
     timeout: Duration,
@@ -69,10 +91,9 @@ impl Worker {
                      an interpreter that has gymnasium"
                 ))
             })?;
-        let stdout = child.stdout.take().expect("stdout is piped");
+        let stdin = child.stdin.take().expect("stdin is piped");
+        let stdout = BufReader::new(child.stdout.take().expect("stdout is piped"));
         let stderr_pipe = child.stderr.take().expect("stderr is piped");
-        let (tx, frames) = mpsc::channel();
-        std::thread::spawn(move || read_frames(stdout, tx));
         let stderr = Arc::new(Mutex::new(VecDeque::with_capacity(STDERR_LINES)));
         let tail = Arc::clone(&stderr);
         let stderr_thread = std::thread::spawn(move || {
@@ -85,18 +106,28 @@ impl Worker {
                 t.push_back(line);
             }
         });
+        let pid = child.id();
+        let watch = Arc::new(Watch {
+            child: Mutex::new(child),
+            deadline_ms: AtomicU64::new(0),
+            epoch: Instant::now(),
+            timed_out: AtomicBool::new(false),
+            closed: AtomicBool::new(false),
+        });
+        let w2 = Arc::clone(&watch);
+        std::thread::spawn(move || watchdog(&w2));
         let mut w = Worker {
-            child,
-            stdin: None,
-            frames,
+            watch,
+            pid,
+            stdin,
+            stdout,
             stderr,
             stderr_thread: Some(stderr_thread),
             timeout: Duration::from_secs_f64(cfg.timeout_s),
             label,
-            python_path: pythonpath.clone(),
+            python_path: pythonpath,
             failed: None,
         };
-        w.stdin = w.child.stdin.take();
         let hello = w.recv_within(MIN_STARTUP.max(w.timeout))?;
         if hello.first() == Some(&b'E') {
             // Failed before serving (e.g. gymnasium is not installed).
@@ -120,13 +151,16 @@ impl Worker {
 
     /// The worker's process id.
     pub(crate) fn pid(&self) -> u32 {
-        self.child.id()
+        self.pid
     }
 
     /// Marks the worker failed, kills it, and returns the error.
     fn fail(&mut self, what: String) -> EnvError {
-        let _ = self.child.kill();
-        let status = self.child.wait().ok();
+        let status = {
+            let mut c = self.watch.child.lock().expect("child lock");
+            let _ = c.kill();
+            c.wait().ok()
+        };
         // The stderr pipe closes once the process is gone: let the reader
         // thread collect the tail (bounded wait: a grandchild could hold it).
         if let Some(h) = self.stderr_thread.take() {
@@ -136,7 +170,6 @@ impl Worker {
             }
         }
         let last = self.last_stderr();
-        let status = status.map(|s| format!(" ({s})")).unwrap_or_default();
         let hint = if last.contains("No module named 'nsrl_gym'") {
             format!(
                 " (the worker package is looked for in '{}'; set NSRL_GYM_PYTHONPATH to the \
@@ -146,12 +179,12 @@ impl Worker {
         } else {
             String::new()
         };
-        let last = format!("{last}{hint}");
+        let status = status.map(|s| format!(" ({s})")).unwrap_or_default();
         let msg = if last.is_empty() {
             format!("{} {what}{status}; it wrote nothing to stderr", self.label)
         } else {
             format!(
-                "{} {what}{status}; its last stderr line: {last}",
+                "{} {what}{status}; its last stderr line: {last}{hint}",
                 self.label
             )
         };
@@ -164,16 +197,20 @@ impl Worker {
         if let Some(msg) = &self.failed {
             return Err(EnvError::Bridge(msg.clone()));
         }
+        if self.watch.timed_out.load(Ordering::Acquire) {
+            // The watchdog fired just as the last answer arrived.
+            return Err(self.fail("was killed by the watchdog (answered at its timeout)".into()));
+        }
         let len = (body.len() + 1) as u32;
         let mut frame = Vec::with_capacity(body.len() + 5);
         frame.extend_from_slice(&len.to_le_bytes());
         frame.push(opcode);
         frame.extend_from_slice(body);
-        let stdin = self
+        if let Err(e) = self
             .stdin
-            .as_mut()
-            .expect("stdin open while the worker lives");
-        if let Err(e) = stdin.write_all(&frame).and_then(|_| stdin.flush()) {
+            .write_all(&frame)
+            .and_then(|_| self.stdin.flush())
+        {
             // A dead worker: report how it ended, with its last words.
             return Err(self.fail(format!("could not be written to ({e}): it has exited")));
         }
@@ -209,43 +246,66 @@ impl Worker {
         Ok(a)
     }
 
+    fn read_frame(&mut self) -> std::io::Result<Vec<u8>> {
+        let mut head = [0u8; 4];
+        self.stdout.read_exact(&mut head)?;
+        let mut body = vec![0u8; u32::from_le_bytes(head) as usize];
+        self.stdout.read_exact(&mut body)?;
+        Ok(body)
+    }
+
     fn recv_within(&mut self, timeout: Duration) -> Result<Vec<u8>, EnvError> {
         if let Some(msg) = &self.failed {
             return Err(EnvError::Bridge(msg.clone()));
         }
-        match self.frames.recv_timeout(timeout) {
-            Ok(Ok(frame)) => Ok(frame),
-            Ok(Err(e)) => Err(self.fail(format!("exited unexpectedly ({e})"))),
-            Err(RecvTimeoutError::Disconnected) => {
-                Err(self.fail("exited unexpectedly".to_string()))
-            }
-            Err(RecvTimeoutError::Timeout) => Err(self.fail(format!(
+        let w = &self.watch;
+        w.deadline_ms
+            .store(w.now_ms() + timeout.as_millis() as u64, Ordering::Release);
+        let frame = self.read_frame();
+        self.watch.deadline_ms.store(0, Ordering::Release);
+        match frame {
+            Ok(frame) => Ok(frame),
+            Err(_) if self.watch.timed_out.load(Ordering::Acquire) => Err(self.fail(format!(
                 "did not answer within {:.1} s (hung; killed it; raise the timeout with \
                  NSRL_GYM_TIMEOUT or the config's timeout_s)",
                 timeout.as_secs_f64()
             ))),
+            Err(e) => Err(self.fail(format!("exited unexpectedly (its stdout closed: {e})"))),
+        }
+    }
+}
+
+/// Kills the worker when a request outlives its deadline.
+fn watchdog(w: &Watch) {
+    while !w.closed.load(Ordering::Acquire) {
+        std::thread::sleep(WATCH_EVERY);
+        let d = w.deadline_ms.load(Ordering::Acquire);
+        if d != 0 && w.now_ms() > d {
+            w.timed_out.store(true, Ordering::Release);
+            let _ = w.child.lock().expect("child lock").kill();
+            return;
         }
     }
 }
 
 impl Drop for Worker {
     fn drop(&mut self) {
+        self.watch.closed.store(true, Ordering::Release);
+        let mut child = self.watch.child.lock().expect("child lock");
         if self.failed.is_none() {
-            if let Some(mut stdin) = self.stdin.take() {
-                let _ = stdin.write_all(&[1, 0, 0, 0, op::QUIT]);
-                let _ = stdin.flush();
-            }
+            let _ = self.stdin.write_all(&[1, 0, 0, 0, op::QUIT]);
+            let _ = self.stdin.flush();
             let deadline = Instant::now() + Duration::from_secs(2);
             while Instant::now() < deadline {
-                match self.child.try_wait() {
+                match child.try_wait() {
                     Ok(Some(_)) => return,
                     Ok(None) => std::thread::sleep(Duration::from_millis(2)),
                     Err(_) => break,
                 }
             }
         }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        let _ = child.kill();
+        let _ = child.wait();
     }
 }
 
@@ -261,23 +321,5 @@ fn error_answer(body: &[u8]) -> EnvError {
         Some("unsupported_space") => EnvError::Unsupported(message),
         Some("bad_request") => EnvError::Config(message),
         _ => EnvError::Bridge(message),
-    }
-}
-
-fn read_frames(mut out: impl Read, tx: mpsc::Sender<Result<Vec<u8>, String>>) {
-    loop {
-        let mut head = [0u8; 4];
-        if let Err(e) = out.read_exact(&mut head) {
-            let _ = tx.send(Err(format!("its stdout closed: {e}")));
-            return;
-        }
-        let mut body = vec![0u8; u32::from_le_bytes(head) as usize];
-        if let Err(e) = out.read_exact(&mut body) {
-            let _ = tx.send(Err(format!("its stdout closed mid-answer: {e}")));
-            return;
-        }
-        if tx.send(Ok(body)).is_err() {
-            return;
-        }
     }
 }

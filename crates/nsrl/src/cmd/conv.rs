@@ -19,7 +19,9 @@ use anyhow::{bail, Context};
 use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarMap};
 use clap::Args;
-use nsrl_agents::conv::{seeded_var_builder, ConvImpl, PlanetDecoder, PlanetEncoder, ThesisEncoder};
+use nsrl_agents::conv::{
+    seeded_var_builder, ConvImpl, PlanetDecoder, PlanetEncoder, ThesisEncoder,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -77,7 +79,11 @@ fn time_step(w: Workload, imp: ConvImpl, warmup: usize, iters: usize) -> candle_
             })
         }
     };
-    let params = ParamsAdamW { lr: 1e-3, weight_decay: 0.0, ..Default::default() };
+    let params = ParamsAdamW {
+        lr: 1e-3,
+        weight_decay: 0.0,
+        ..Default::default()
+    };
     let mut opt = AdamW::new(map.all_vars(), params)?;
     let mut step = || -> candle_core::Result<()> {
         let loss = loss_fn()?;
@@ -96,7 +102,10 @@ fn time_step(w: Workload, imp: ConvImpl, warmup: usize, iters: usize) -> candle_
 
 /// Runs the convolution benchmark and prints one JSON object.
 pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
-    for (name, v) in [("--thesis-iters", a.thesis_iters), ("--planet-iters", a.planet_iters)] {
+    for (name, v) in [
+        ("--thesis-iters", a.thesis_iters),
+        ("--planet-iters", a.planet_iters),
+    ] {
         if !(1..=10_000).contains(&v) {
             bail!("{name} must be between 1 and 10000, got {v}");
         }
@@ -109,12 +118,39 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string());
     let mut out = serde_json::Map::new();
     out.insert("threads".into(), a.threads.into());
-    out.insert("candle_threads".into(), candle_core::utils::get_num_threads().into());
+    out.insert(
+        "candle_threads".into(),
+        candle_core::utils::get_num_threads().into(),
+    );
     let runs = [
-        ("thesis_encoder_b64_ms", Workload::Thesis, ConvImpl::Auto, 2, a.thesis_iters),
-        ("planet_b64_ms", Workload::Planet, ConvImpl::Auto, 1, a.planet_iters),
-        ("candle_thesis_encoder_b64_ms", Workload::Thesis, ConvImpl::Candle, 1, a.thesis_iters.div_ceil(5)),
-        ("candle_planet_b64_ms", Workload::Planet, ConvImpl::Candle, 1, a.planet_iters.div_ceil(2)),
+        (
+            "thesis_encoder_b64_ms",
+            Workload::Thesis,
+            ConvImpl::Auto,
+            2,
+            a.thesis_iters,
+        ),
+        (
+            "planet_b64_ms",
+            Workload::Planet,
+            ConvImpl::Auto,
+            1,
+            a.planet_iters,
+        ),
+        (
+            "candle_thesis_encoder_b64_ms",
+            Workload::Thesis,
+            ConvImpl::Candle,
+            1,
+            a.thesis_iters.div_ceil(5),
+        ),
+        (
+            "candle_planet_b64_ms",
+            Workload::Planet,
+            ConvImpl::Candle,
+            1,
+            a.planet_iters.div_ceil(2),
+        ),
     ];
     for (key, w, imp, warmup, iters) in runs {
         if imp == ConvImpl::Candle && a.skip_candle {
@@ -128,7 +164,10 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
             // report that instead of a time.
             Err(e) if imp == ConvImpl::Candle => {
                 out.insert(key.into(), serde_json::Value::Null);
-                out.insert(format!("{key}_error"), e.to_string().lines().next().unwrap_or("").into());
+                out.insert(
+                    format!("{key}_error"),
+                    e.to_string().lines().next().unwrap_or("").into(),
+                );
             }
             Err(e) => return Err(e).with_context(|| format!("benchmark {key}")),
         }

@@ -58,7 +58,9 @@ fn jobs(a: Option<usize>) -> anyhow::Result<usize> {
     match a {
         Some(0) => bail!("--jobs must be at least 1"),
         Some(n) => Ok(n),
-        None => Ok(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+        None => Ok(std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)),
     }
 }
 
@@ -96,7 +98,9 @@ fn print_list() {
     for (n, d) in experiment::methods::METHODS {
         println!("  {n:<28} {d}");
     }
-    println!("  <method>-oracle              the method with the true change points (detector bypassed)");
+    println!(
+        "  <method>-oracle              the method with the true change points (detector bypassed)"
+    );
 }
 
 fn finish(s: &experiment::Summary, dir: &Path) {
@@ -116,8 +120,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let jobs = jobs(a.jobs)?;
     if let Some(dir) = &a.resume {
         let p = dir.join("experiment.toml");
-        let text = std::fs::read_to_string(&p)
-            .with_context(|| format!("cannot resume {}: no experiment.toml there", dir.display()))?;
+        let text = std::fs::read_to_string(&p).with_context(|| {
+            format!("cannot resume {}: no experiment.toml there", dir.display())
+        })?;
         let mut cfg = ExperimentConfig::from_toml(&text)?;
         if a.seeds.is_some() || a.episodes.is_some() || a.methods.is_some() {
             bail!("--resume runs the experiment as it was started; drop --seeds, --episodes and --methods");
@@ -130,12 +135,18 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let (experiments, from_preset, default_run) = match (&a.file, &a.preset) {
         (Some(_), Some(_)) => bail!("give an experiment file or --preset, not both"),
         (Some(f), None) => {
-            let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
-            let cfg = ExperimentConfig::from_toml(&text).with_context(|| format!("{}", f.display()))?;
+            let text =
+                std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+            let cfg =
+                ExperimentConfig::from_toml(&text).with_context(|| format!("{}", f.display()))?;
             (vec![cfg], false, false)
         }
         (None, Some(p)) => (presets::preset(p)?.experiments, true, false),
-        (None, None) => (presets::preset("chapter3-cartpole")?.experiments, true, true),
+        (None, None) => (
+            presets::preset("chapter3-cartpole")?.experiments,
+            true,
+            true,
+        ),
     };
     let many = experiments.len() > 1;
     for mut cfg in experiments {
@@ -150,7 +161,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         };
         let runs = cfg.methods.len() * cfg.seeds;
         // ~360 steps per CartPole episode on average over a 1500-episode run.
-        let est = runs as f64 * cfg.episodes as f64 * 360.0 / EST_STEPS_PER_S / jobs.min(runs) as f64;
+        let est =
+            runs as f64 * cfg.episodes as f64 * 360.0 / EST_STEPS_PER_S / jobs.min(runs) as f64;
         eprintln!(
             "{}: {} method(s) x {} seed(s), {} episodes per run, {} at a time; expected about {:.0} min; output {}",
             cfg.name,

@@ -153,7 +153,8 @@ impl PpoSection {
         if let Some(v) = self.ent_coef {
             c.ent_coef = v;
         }
-        c.check().map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+        c.check()
+            .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
         Ok(c)
     }
 }
@@ -209,8 +210,14 @@ impl Default for DarlOptions {
 pub struct DarlPlusOptions {
     /// Episodes after an alarm before a new alarm may be raised. 0..=100_000.
     pub refractory_episodes: u64,
-    /// The `dynamics-residual` detector's options (nsrl-detect's defaults;
-    /// `action_dim` is set from the environment's action space).
+    /// Regressors of the dynamics model besides (s, a, 1).
+    pub features: Features,
+    /// Consecutive anomalous episodes needed to declare a change (1 = the
+    /// single-episode rule of the study). 1..=100.
+    pub confirm: usize,
+    /// The per-episode test's options (nsrl-detect's `dynamics-residual`
+    /// config and defaults; `state_dim`, `action_dim` and `rule` are not
+    /// used: dimensions come from the environment, the rule is the f-test).
     pub detector: DynamicsResidualConfig,
 }
 
@@ -218,9 +225,21 @@ impl Default for DarlPlusOptions {
     fn default() -> Self {
         Self {
             refractory_episodes: 25,
+            features: Features::Linear,
+            confirm: 3,
             detector: DynamicsResidualConfig::default(),
         }
     }
+}
+
+/// The dynamics model's regressors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Features {
+    /// (s, a, 1): the linear model of the study.
+    Linear,
+    /// Also every s_i s_j and a_k s_i: a second-order model of the dynamics.
+    Quadratic,
 }
 
 /// CRL-Unsup (SOURCES.md): reward moving averages, short minus long below a
@@ -313,7 +332,9 @@ impl ExperimentConfig {
 
     /// The seeds of the runs.
     pub fn seed_list(&self) -> Vec<u64> {
-        (0..self.seeds as u64).map(|i| self.first_seed + i).collect()
+        (0..self.seeds as u64)
+            .map(|i| self.first_seed + i)
+            .collect()
     }
 
     /// Checks every field; the error names the field and its allowed range.
@@ -373,16 +394,28 @@ impl ExperimentConfig {
             return Err(bad("darl.mmd_alpha", d.mmd_alpha, "(0, 1)"));
         }
         if !(10..=100_000).contains(&d.mmd_permutations) {
-            return Err(bad("darl.mmd_permutations", d.mmd_permutations, "10..=100000"));
+            return Err(bad(
+                "darl.mmd_permutations",
+                d.mmd_permutations,
+                "10..=100000",
+            ));
         }
         if !(10..=10_000).contains(&d.mmd_max_states) {
             return Err(bad("darl.mmd_max_states", d.mmd_max_states, "10..=10000"));
         }
         if d.joint_within_updates > 1000 {
-            return Err(bad("darl.joint_within_updates", d.joint_within_updates, "0..=1000"));
+            return Err(bad(
+                "darl.joint_within_updates",
+                d.joint_within_updates,
+                "0..=1000",
+            ));
         }
         if d.refractory_episodes > 100_000 {
-            return Err(bad("darl.refractory_episodes", d.refractory_episodes, "0..=100000"));
+            return Err(bad(
+                "darl.refractory_episodes",
+                d.refractory_episodes,
+                "0..=100000",
+            ));
         }
         if !(1..=100_000).contains(&d.memory_states) {
             return Err(bad("darl.memory_states", d.memory_states, "1..=100000"));
@@ -397,6 +430,9 @@ impl ExperimentConfig {
                 "0..=100000",
             ));
         }
+        if !(1..=100).contains(&self.darl_plus.confirm) {
+            return Err(bad("darl_plus.confirm", self.darl_plus.confirm, "1..=100"));
+        }
         self.darl_plus
             .detector
             .check()
@@ -409,13 +445,25 @@ impl ExperimentConfig {
             return Err(bad("crl_unsup.long", c.long, "short+1..=100000"));
         }
         if !(c.threshold < 0.0 && c.threshold.is_finite()) {
-            return Err(bad("crl_unsup.threshold", c.threshold, "a finite number < 0"));
+            return Err(bad(
+                "crl_unsup.threshold",
+                c.threshold,
+                "a finite number < 0",
+            ));
         }
         if !(c.ewc_lambda >= 0.0 && c.ewc_lambda.is_finite()) {
-            return Err(bad("crl_unsup.ewc_lambda", c.ewc_lambda, "a finite number >= 0"));
+            return Err(bad(
+                "crl_unsup.ewc_lambda",
+                c.ewc_lambda,
+                "a finite number >= 0",
+            ));
         }
         if !(c.fisher_clamp > 0.0 && c.fisher_clamp.is_finite()) {
-            return Err(bad("crl_unsup.fisher_clamp", c.fisher_clamp, "a finite number > 0"));
+            return Err(bad(
+                "crl_unsup.fisher_clamp",
+                c.fisher_clamp,
+                "a finite number > 0",
+            ));
         }
         let o = &self.odcp;
         if !(o.alpha > 0.0 && o.alpha < 1.0) {

@@ -67,8 +67,14 @@ impl EpisodeSplitter {
         for t in 0..rollout.n_steps {
             for e in 0..n {
                 let i = t * n + e;
-                let s: Vec<f64> = rollout.obs[i * od..(i + 1) * od].iter().map(|x| *x as f64).collect();
-                let a: Vec<f64> = rollout.actions[i * ad..(i + 1) * ad].iter().map(|x| *x as f64).collect();
+                let s: Vec<f64> = rollout.obs[i * od..(i + 1) * od]
+                    .iter()
+                    .map(|x| *x as f64)
+                    .collect();
+                let a: Vec<f64> = rollout.actions[i * ad..(i + 1) * ad]
+                    .iter()
+                    .map(|x| *x as f64)
+                    .collect();
                 self.partial[e].0.push(s);
                 self.partial[e].1.push(a);
                 if rollout.terminated[i] || rollout.truncated[i] {
@@ -132,12 +138,23 @@ mod tests {
             states: vec![],
         };
         let mut sp = EpisodeSplitter::default();
-        let a = sp.split(&mk(vec![0., 1., 2., 3.], vec![false, false, true, false], vec![fe(3)]));
-        let b = sp.split(&mk(vec![4., 5., 6., 7.], vec![false, false, true, false], vec![fe(4)]));
+        let a = sp.split(&mk(
+            vec![0., 1., 2., 3.],
+            vec![false, false, true, false],
+            vec![fe(3)],
+        ));
+        let b = sp.split(&mk(
+            vec![4., 5., 6., 7.],
+            vec![false, false, true, false],
+            vec![fe(4)],
+        ));
         assert_eq!(a.len(), 1);
         assert_eq!(a[0].states, vec![vec![0.0], vec![1.0], vec![2.0]]);
         assert_eq!(b[0].index, 1);
-        assert_eq!(b[0].states, vec![vec![3.0], vec![4.0], vec![5.0], vec![6.0]]);
+        assert_eq!(
+            b[0].states,
+            vec![vec![3.0], vec![4.0], vec![5.0], vec![6.0]]
+        );
         assert_eq!(b[0].transitions()[0], vec![3.0, 30.0, 4.0]);
         assert_eq!(b[0].transitions().len(), 3);
     }

@@ -25,6 +25,8 @@ pub mod episodes;
 pub mod methods;
 pub mod presets;
 pub mod runner;
+#[cfg(test)]
+mod study;
 pub mod summary;
 
 pub use config::ExperimentConfig;
@@ -146,7 +148,10 @@ fn notes(cfg: &ExperimentConfig) -> Vec<String> {
         cfg.episodes, cfg.seeds, cfg.ppo.preset, cfg.darl.policy_window
     )];
     if cfg.velocity_noise > 0.0 {
-        n.push(format!("Gaussian noise sigma = {} on the velocities after each step.", cfg.velocity_noise));
+        n.push(format!(
+            "Gaussian noise sigma = {} on the velocities after each step.",
+            cfg.velocity_noise
+        ));
     }
     n.push("Detections are in episodes finished when the change was declared (decisions are made once per update).".into());
     n.push("`gem` runs with the true change points, as the thesis runs it; `-oracle` methods bypass their detector.".into());
@@ -163,7 +168,10 @@ mod tests {
     fn probe() {
         nsrl_agents::single_threaded();
         let m = std::env::var("PROBE_METHODS").unwrap_or("ppo".into());
-        let ep: u64 = std::env::var("PROBE_EPISODES").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
+        let ep: u64 = std::env::var("PROBE_EPISODES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(300);
         let mut cfg = presets::base("probe", "cartpole-ns", &[]);
         cfg.methods = m.split(',').map(|s| s.to_string()).collect();
         cfg.seeds = 1;
@@ -172,7 +180,10 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
         let s = run_experiment(&cfg, &dir, 2, false).unwrap();
         for m in &s.methods {
-            println!("{} f1 {:?} det {:?} steps/s {:.0} cum {:.0}", m.method, m.f1.per_seed, m.detections, m.steps_per_s, m.cumulative_reward.mean);
+            println!(
+                "{} f1 {:?} det {:?} steps/s {:.0} cum {:.0}",
+                m.method, m.f1.per_seed, m.detections, m.steps_per_s, m.cumulative_reward.mean
+            );
         }
         println!("wall {:.1}", s.wall_s);
     }

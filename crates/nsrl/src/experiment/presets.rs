@@ -38,11 +38,23 @@ pub const PRESETS: [(&str, &str); 7] = [
         "chapter3-cartpole-ablation",
         "Table 3.4, Fig. 3.7/3.10: joint vs policy-only vs episodic-only detection, oracles",
     ),
-    ("chapter3-window", "Table 3.6/3.7: DARL with windows S = 100..350"),
+    (
+        "chapter3-window",
+        "Table 3.6/3.7: DARL with windows S = 100..350",
+    ),
     ("chapter3-frequency", "Fig. 3.11: 3, 5 and 10 change points"),
-    ("darl-plus-noise", "cartpole-ns with velocity noise 0.01 and 0.05"),
-    ("darl-plus-stationary", "stationary CartPole, noise 0 and 0.05: false alarms"),
-    ("darl-plus-small", "smaller changes: pole length and gravity +-25 %"),
+    (
+        "darl-plus-noise",
+        "cartpole-ns with velocity noise 0.01 and 0.05",
+    ),
+    (
+        "darl-plus-stationary",
+        "stationary CartPole, noise 0 and 0.05: false alarms",
+    ),
+    (
+        "darl-plus-small",
+        "smaller changes: pole length and gravity +-25 %",
+    ),
 ];
 
 /// The base experiment: thesis Table 3.1 CartPole, Table 3.2 PPO, 1500
@@ -85,7 +97,14 @@ pub fn preset(name: &str) -> Result<Preset, ExperimentError> {
             vec![base(
                 name,
                 "cartpole-ns",
-                &["darl", "darl-policy-only", "darl-episodic-only", "darl-oracle", "restart-oracle", "gem"],
+                &[
+                    "darl",
+                    "darl-policy-only",
+                    "darl-episodic-only",
+                    "darl-oracle",
+                    "restart-oracle",
+                    "gem",
+                ],
             )],
         ),
         "chapter3-window" => (
@@ -117,7 +136,11 @@ pub fn preset(name: &str) -> Result<Preset, ExperimentError> {
             [("0.01", 0.01), ("0.05", 0.05)]
                 .iter()
                 .map(|(s, v)| {
-                    let mut c = base(&format!("darl-plus-noise-{s}"), "cartpole-ns", &["ppo", "darl", "darl-plus"]);
+                    let mut c = base(
+                        &format!("darl-plus-noise-{s}"),
+                        "cartpole-ns",
+                        &["ppo", "darl", "darl-plus"],
+                    );
                     c.velocity_noise = *v;
                     c
                 })
@@ -128,7 +151,11 @@ pub fn preset(name: &str) -> Result<Preset, ExperimentError> {
             [("0", 0.0), ("0.05", 0.05)]
                 .iter()
                 .map(|(s, v)| {
-                    let mut c = base(&format!("darl-plus-stationary-{s}"), "cartpole", &["darl", "darl-plus"]);
+                    let mut c = base(
+                        &format!("darl-plus-stationary-{s}"),
+                        "cartpole",
+                        &["darl", "darl-plus"],
+                    );
                     c.velocity_noise = *v;
                     c
                 })
@@ -138,12 +165,20 @@ pub fn preset(name: &str) -> Result<Preset, ExperimentError> {
             PRESETS[6].1,
             vec![
                 {
-                    let mut c = base("darl-plus-small-length", "cartpole", &["ppo", "darl-plus", "darl-plus-oracle"]);
+                    let mut c = base(
+                        "darl-plus-small-length",
+                        "cartpole",
+                        &["ppo", "darl-plus", "darl-plus-oracle"],
+                    );
                     c.env_overrides.schedule = Some(three_stage("length", [0.5, 0.7, 0.4]));
                     c
                 },
                 {
-                    let mut c = base("darl-plus-small-gravity", "cartpole", &["ppo", "darl-plus", "darl-plus-oracle"]);
+                    let mut c = base(
+                        "darl-plus-small-gravity",
+                        "cartpole",
+                        &["ppo", "darl-plus", "darl-plus-oracle"],
+                    );
                     c.env_overrides.schedule = Some(three_stage("gravity", [9.8, 12.25, 7.35]));
                     c
                 },
@@ -152,7 +187,11 @@ pub fn preset(name: &str) -> Result<Preset, ExperimentError> {
         _ => {
             return Err(ExperimentError::UnknownPreset {
                 name: name.to_string(),
-                known: PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+                known: PRESETS
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
             })
         }
     };

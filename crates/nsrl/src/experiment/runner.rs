@@ -119,7 +119,13 @@ pub struct RunResult {
 pub fn run_dir_name(env: &str, method: &str, seed: u64) -> String {
     let env: String = env
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     format!("{env}__{method}__{seed}")
 }
@@ -182,7 +188,10 @@ impl ReplayLog {
         } else {
             std::fs::write(path, format!("{header}\n")).map_err(io(path))?;
         }
-        let file = OpenOptions::new().append(true).open(path).map_err(io(path))?;
+        let file = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(io(path))?;
         Ok(Self {
             path: path.to_path_buf(),
             existing,
@@ -227,10 +236,15 @@ struct ResolvedRun<'a> {
 }
 
 /// Makes the run's vector env (the experiment's overrides and noise).
-fn make_envs(cfg: &ExperimentConfig, n: usize, seed: u64) -> Result<SyncVectorEnv, ExperimentError> {
+pub fn make_envs(
+    cfg: &ExperimentConfig,
+    n: usize,
+    seed: u64,
+) -> Result<SyncVectorEnv, ExperimentError> {
     let mut ov = cfg.env_overrides.clone();
     if cfg.velocity_noise > 0.0 {
-        ov.params.insert("velocity_noise_std".into(), cfg.velocity_noise);
+        ov.params
+            .insert("velocity_noise_std".into(), cfg.velocity_noise);
     }
     let envs: Vec<Box<dyn Env>> = (0..n)
         .map(|i| nsrl_envs::registry::make_with(&cfg.env, seed.wrapping_add(i as u64), &ov))
@@ -294,7 +308,10 @@ pub fn run_one(
         &dir.join("detections.csv"),
         "update,episode,env_step,p_value,score,extent",
     )?;
-    let mut upd_log = ReplayLog::open(&dir.join("updates.csv"), "update,episodes,env_step,d_c,grad_norm")?;
+    let mut upd_log = ReplayLog::open(
+        &dir.join("updates.csv"),
+        "update,episodes,env_step,d_c,grad_norm",
+    )?;
 
     let mut splitter = EpisodeSplitter::default();
     let mut recent: VecDeque<Vec<f64>> = VecDeque::new();
@@ -373,9 +390,13 @@ pub fn run_one(
         change_points: cps,
         adapter: adapter.counters().into(),
     };
-    let text = serde_json::to_string_pretty(&record).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&record)
+        .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
     write_atomic(&dir.join("run.json"), &text)?;
-    bar.finish_with_message(format!("{:.0} steps/s, {:.0} s", record.steps_per_s, wall_s));
+    bar.finish_with_message(format!(
+        "{:.0} steps/s, {:.0} s",
+        record.steps_per_s, wall_s
+    ));
     Ok(RunResult {
         record,
         returns,
@@ -395,7 +416,11 @@ pub fn read_run(dir: &Path) -> Result<RunResult, ExperimentError> {
     let mut returns = Vec::new();
     for r in rdr.records() {
         let r = r.map_err(|e| bad(&p, e.to_string()))?;
-        let v: f64 = r.get(1).unwrap_or("").parse().map_err(|_| bad(&p, "bad return".into()))?;
+        let v: f64 = r
+            .get(1)
+            .unwrap_or("")
+            .parse()
+            .map_err(|_| bad(&p, "bad return".into()))?;
         returns.push(v);
     }
     let p = dir.join("detections.csv");
@@ -403,7 +428,11 @@ pub fn read_run(dir: &Path) -> Result<RunResult, ExperimentError> {
     let mut detections = Vec::new();
     for r in rdr.records() {
         let r = r.map_err(|e| bad(&p, e.to_string()))?;
-        let v: u64 = r.get(1).unwrap_or("").parse().map_err(|_| bad(&p, "bad episode".into()))?;
+        let v: u64 = r
+            .get(1)
+            .unwrap_or("")
+            .parse()
+            .map_err(|_| bad(&p, "bad episode".into()))?;
         detections.push(v);
     }
     Ok(RunResult {
@@ -491,7 +520,9 @@ pub fn run_all(
     Ok(specs
         .into_iter()
         .map(|spec| {
-            let rs: Vec<RunResult> = (0..seeds.len()).filter_map(|_| flat.next().flatten()).collect();
+            let rs: Vec<RunResult> = (0..seeds.len())
+                .filter_map(|_| flat.next().flatten())
+                .collect();
             (spec, rs)
         })
         .collect())

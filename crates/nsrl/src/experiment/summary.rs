@@ -59,7 +59,11 @@ pub fn score(detections: &[u64], changes: &[u64], tol: u64) -> RunScore {
         }
     }
     let n_det = tp + fp;
-    let precision = if n_det > 0 { tp as f64 / n_det as f64 } else { f64::NAN };
+    let precision = if n_det > 0 {
+        tp as f64 / n_det as f64
+    } else {
+        f64::NAN
+    };
     let recall = if changes.is_empty() {
         f64::NAN
     } else {
@@ -211,9 +215,17 @@ pub fn summarize(
             };
             let tp: usize = scores.iter().map(|s| s.tp).sum();
             let fp: usize = scores.iter().map(|s| s.fp).sum();
-            let precision = if tp + fp > 0 { tp as f64 / (tp + fp) as f64 } else { f64::NAN };
+            let precision = if tp + fp > 0 {
+                tp as f64 / (tp + fp) as f64
+            } else {
+                f64::NAN
+            };
             let n_changes = change_points.len() * runs.len();
-            let recall = if n_changes > 0 { tp as f64 / n_changes as f64 } else { f64::NAN };
+            let recall = if n_changes > 0 {
+                tp as f64 / n_changes as f64
+            } else {
+                f64::NAN
+            };
             let delays: Vec<f64> = scores
                 .iter()
                 .filter(|s| s.tp > 0)
@@ -254,7 +266,8 @@ pub fn summarize(
                 } else {
                     after.iter().sum::<f64>() / after.len() as f64
                 },
-                steps_per_s: runs.iter().map(|r| r.record.steps_per_s).sum::<f64>() / runs.len().max(1) as f64,
+                steps_per_s: runs.iter().map(|r| r.record.steps_per_s).sum::<f64>()
+                    / runs.len().max(1) as f64,
                 returns: runs.iter().map(|r| r.returns.clone()).collect(),
                 thesis_f1,
                 thesis_detected,
@@ -312,9 +325,11 @@ pub fn report_input(s: &Summary) -> ReportInput {
 /// report's path.
 pub fn write_summary(dir: &Path, s: &Summary) -> Result<std::path::PathBuf, ExperimentError> {
     // serde_json writes NaN as null; the reader maps null back to NaN.
-    let text = serde_json::to_string_pretty(s).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+    let text =
+        serde_json::to_string_pretty(s).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
     write_atomic(&dir.join("summary.json"), &text)?;
-    write_report(dir, &report_input(s)).map_err(|e| ExperimentError::Invalid(format!("report: {e}")))
+    write_report(dir, &report_input(s))
+        .map_err(|e| ExperimentError::Invalid(format!("report: {e}")))
 }
 
 #[cfg(test)]

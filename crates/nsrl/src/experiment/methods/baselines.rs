@@ -219,7 +219,11 @@ impl UpdateHook for GemAdapter {
 }
 
 impl Adapter for GemAdapter {
-    fn on_change(&mut self, _ppo: &mut Ppo, ctx: &ChangeContext<'_>) -> Result<(), ExperimentError> {
+    fn on_change(
+        &mut self,
+        _ppo: &mut Ppo,
+        ctx: &ChangeContext<'_>,
+    ) -> Result<(), ExperimentError> {
         if let Some(r) = ctx.previous_rollout {
             let n = r.len();
             if n > 0 {
@@ -258,15 +262,22 @@ impl EwcAdapter {
 
 impl UpdateHook for EwcAdapter {
     fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> nsrl_agents::Result<()> {
-        let hook = |e: nsrl_agents::adapters::AdapterError| nsrl_agents::AgentError::Hook(e.to_string());
+        let hook =
+            |e: nsrl_agents::adapters::AdapterError| nsrl_agents::AgentError::Hook(e.to_string());
         self.ewc.accumulate(ctx.grad).map_err(hook)?;
-        self.ewc.add_penalty_grad(ctx.params, ctx.grad).map_err(hook)?;
+        self.ewc
+            .add_penalty_grad(ctx.params, ctx.grad)
+            .map_err(hook)?;
         Ok(())
     }
 }
 
 impl Adapter for EwcAdapter {
-    fn on_change(&mut self, ppo: &mut Ppo, _ctx: &ChangeContext<'_>) -> Result<(), ExperimentError> {
+    fn on_change(
+        &mut self,
+        ppo: &mut Ppo,
+        _ctx: &ChangeContext<'_>,
+    ) -> Result<(), ExperimentError> {
         self.ewc
             .consolidate(ppo.params())
             .map_err(|e| ExperimentError::Invalid(format!("crl_unsup: {e}")))?;
@@ -288,7 +299,11 @@ pub struct RestartAdapter {
 impl UpdateHook for RestartAdapter {}
 
 impl Adapter for RestartAdapter {
-    fn on_change(&mut self, ppo: &mut Ppo, _ctx: &ChangeContext<'_>) -> Result<(), ExperimentError> {
+    fn on_change(
+        &mut self,
+        ppo: &mut Ppo,
+        _ctx: &ChangeContext<'_>,
+    ) -> Result<(), ExperimentError> {
         ppo.reinit();
         self.counters.changes += 1;
         Ok(())

@@ -250,7 +250,12 @@ impl Adapter for DarlAdapter {
         let layout = ppo.layout();
         for m in &mut self.memories {
             m.d_c = policy_change(&layer_deltas(layout, &m.theta, ppo.params())).max(1.0);
-            let pooled: Vec<&[f64]> = m.states.iter().chain(&current).map(|r| r.as_slice()).collect();
+            let pooled: Vec<&[f64]> = m
+                .states
+                .iter()
+                .chain(&current)
+                .map(|r| r.as_slice())
+                .collect();
             let sigma = median_heuristic(&pooled);
             let d = mmd2_unbiased(&m.states, &current, sigma).max(0.0);
             self.mmd_max = self.mmd_max.max(d);

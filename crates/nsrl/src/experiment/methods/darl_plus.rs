@@ -5,27 +5,46 @@
 //! they fire while the agent is still learning and miss changes that do not
 //! hurt the return (findings/darl-cartpole-study.md: F1 ≤ 0.39). An
 //! environment change is a change of P(s′ | s, a); a policy change is not.
-//! darl-plus therefore feeds every finished episode's transitions
-//! `(s, a, s′)` to nsrl-detect's `dynamics-residual` detector: a one-step
-//! linear dynamics model fitted on the agent's own transitions since the
-//! last alarm, and a per-episode F-test of the new episode's residual
-//! variance against the reference's, Bonferroni-corrected over the run, with
-//! a minimum effect (q > 10) and an empirical null from leave-one-episode-out
-//! residuals (the rule findings/dynamics-residual-study.md froze before its
-//! held-out runs: F1 1.0 on the Table 3.1 stream and on noisy transitions,
-//! no alarm on stationary controls). Discrete actions are encoded as ±1 for
-//! two actions and one-hot otherwise. After an alarm no new change is
-//! declared for `refractory_episodes` episodes (the detector itself needs
-//! `min_transitions` from `min_episodes` new episodes before it tests again).
+//! darl-plus therefore tests every finished episode's transitions
+//! `(s, a, s′)` against a one-step dynamics model fitted on the agent's own
+//! transitions since the last declared change
+//! (findings/dynamics-residual-study.md), with nsrl-detect's
+//! [`LinearModel`] (least squares of s′ − s on (s, a, 1); discrete actions as
+//! ±1 for two actions, one-hot otherwise; optionally quadratic regressors).
+//!
+//! **The per-episode test** is nsrl-detect's `dynamics-residual` f-test
+//! rule: q_d = (mse_d + f_d)/(σ̂²_d + f_d) per state dimension, log₁₀ q the
+//! max over d; an episode is *anomalous* when its F-test p-value is below
+//! α / N (Bonferroni over a run of N episodes and over dimensions), q exceeds
+//! a minimum effect (`min_q`), and log₁₀ q exceeds every reference episode's
+//! leave-one-episode-out log₁₀ q (an empirical null).
+//!
+//! **What makes it robust: confirmation.** On noise-free dynamics the
+//! residual is model misfit, not noise; it drifts as the policy visits new
+//! states, and a single anomalous episode is then often the policy, not the
+//! world (on the Table 3.1 stream the single-episode rule raised 3 false
+//! alarms in one run, at log₁₀ q ≈ 1–2 against 5.6–6.9 at the changes). An
+//! environment change persists: every later episode runs under the new
+//! dynamics. So an anomalous episode is held out of the reference and the
+//! change is declared only when the next `confirm − 1` episodes are
+//! anomalous against the same reference too; if one is not, the held-out
+//! episodes were ordinary and join the reference. Under the empirical null a
+//! stationary episode beats the reference's worst leave-one-out episode with
+//! probability about 1/(n + 1) for n reference episodes, so `confirm`
+//! consecutive ones have about 1/(n + 1)^confirm; a real change costs
+//! `confirm − 1` episodes of delay. After a declared change the reference
+//! restarts from the confirming episodes, and no new change is declared for
+//! `refractory_episodes` episodes.
 //!
 //! Everything else (stored policies, the constrained gradient) is DARL's
 //! adapter ([`super::darl::DarlAdapter`]).
 
-use nsrl_detect::detectors::dynamics_residual::{DynamicsResidual, Transition};
+use nsrl_detect::detectors::dynamics_residual::{DynamicsModel, LinearModel, Transition};
 use nsrl_envs::Space;
+use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 use super::{ChangeDetector, Declared, Evidence};
-use crate::experiment::config::DarlPlusOptions;
+use crate::experiment::config::{DarlPlusOptions, Features};
 use crate::experiment::ExperimentError;
 
 /// How actions are turned into model inputs.
@@ -39,11 +58,21 @@ enum Encoding {
     Raw,
 }
 
+/// The test of one episode against the reference.
+#[derive(Debug, Clone, Copy)]
+struct EpisodeTest {
+    anomalous: bool,
+    log_q: f64,
+    p_value: f64,
+}
+
 /// darl-plus's detector.
 pub struct ResidualDetector {
-    det: DynamicsResidual,
+    opts: DarlPlusOptions,
+    model: LinearModel,
     enc: Encoding,
-    refractory: u64,
+    quadratic: bool,
+    pending: Vec<(Vec<Transition>, EpisodeTest)>,
     blocked_until: u64,
 }
 
@@ -53,25 +82,53 @@ impl ResidualDetector {
         o: &DarlPlusOptions,
         obs_space: &Space,
         act_space: &Space,
-        seed: u64,
+        _seed: u64,
     ) -> Result<Self, ExperimentError> {
+        o.detector
+            .check()
+            .map_err(|e| ExperimentError::Invalid(format!("darl_plus.detector: {e}")))?;
         let (enc, dim) = match act_space {
             Space::Discrete { n, .. } if *n == 2 => (Encoding::Sign, 1),
             Space::Discrete { n, .. } => (Encoding::OneHot(*n as usize), *n as usize),
             other => (Encoding::Raw, other.flat_dim()),
         };
-        let mut cfg = o.detector.clone();
-        cfg.action_dim = dim;
-        cfg.state_dim = obs_space.flat_dim();
-        let det = cfg
-            .build(seed)
-            .map_err(|e| ExperimentError::Invalid(format!("darl_plus.detector: {e}")))?;
+        let quadratic = o.features == Features::Quadratic;
+        let sd = obs_space.flat_dim();
+        let extra = if quadratic {
+            sd * (sd + 1) / 2 + sd * dim
+        } else {
+            0
+        };
+        let model = LinearModel::new(sd, dim + extra, o.detector.target, o.detector.ridge);
         Ok(Self {
-            det,
+            opts: o.clone(),
+            model,
             enc,
-            refractory: o.refractory_episodes,
+            quadratic,
+            pending: Vec::new(),
             blocked_until: 0,
         })
+    }
+
+    /// The model's inputs besides `s`: the encoded action and, for the
+    /// quadratic model, the monomials `s_i s_j` (i ≤ j) and `a_k s_i`.
+    fn inputs(&self, s: &[f64], a: &[f64]) -> Vec<f64> {
+        let a = self.encode(a);
+        if !self.quadratic {
+            return a;
+        }
+        let mut v = a.clone();
+        for i in 0..s.len() {
+            for j in i..s.len() {
+                v.push(s[i] * s[j]);
+            }
+        }
+        for ak in &a {
+            for si in s {
+                v.push(ak * si);
+            }
+        }
+        v
     }
 
     fn encode(&self, a: &[f64]) -> Vec<f64> {
@@ -86,6 +143,96 @@ impl ResidualDetector {
             Encoding::Raw => a.to_vec(),
         }
     }
+
+    /// The f-test rule of nsrl-detect's `dynamics-residual` on one episode;
+    /// `None` while the reference is too small.
+    fn test(&self, episode: &[Transition]) -> Option<EpisodeTest> {
+        let c = &self.opts.detector;
+        let m = &self.model;
+        if m.transitions() < c.min_transitions || m.episodes() < c.min_episodes {
+            return None;
+        }
+        let res = m.residuals(episode)?;
+        let (var, df) = m.reference_variance()?;
+        let d = m.output_dim();
+        let ne = episode.len() as f64;
+        let floor: Vec<f64> = m
+            .target_mean_square()
+            .iter()
+            .map(|x| c.var_floor * x + 1e-300)
+            .collect();
+        let fdist = FisherSnedecor::new(ne, df).ok()?;
+        let mut log_q = f64::NEG_INFINITY;
+        let mut p_min: f64 = 1.0;
+        for k in 0..d {
+            let mse = res.iter().map(|r| r[k] * r[k]).sum::<f64>() / ne;
+            let q = (mse + floor[k]) / (var[k] + floor[k]);
+            log_q = log_q.max(q.log10());
+            p_min = p_min.min(fdist.sf(q));
+        }
+        let p = (p_min * d as f64).min(1.0);
+        let mut anomalous = p < c.alpha / c.bonferroni_n as f64 && log_q > c.min_q.log10();
+        if anomalous && c.empirical_null {
+            let null_max = m
+                .loo_mse()
+                .iter()
+                .map(|mm| {
+                    (0..d)
+                        .map(|k| ((mm[k] + floor[k]) / (var[k] + floor[k])).log10())
+                        .fold(f64::NEG_INFINITY, f64::max)
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
+            anomalous = log_q > null_max;
+        }
+        Some(EpisodeTest {
+            anomalous,
+            log_q,
+            p_value: (p * c.bonferroni_n as f64).min(1.0),
+        })
+    }
+
+    fn add(&mut self, episode: &[Transition]) {
+        self.model.add_episode(episode);
+        let max = self.opts.detector.max_reference_episodes;
+        if max > 0 {
+            while self.model.episodes() > max {
+                self.model.remove_oldest();
+            }
+        }
+    }
+
+    /// Feeds one episode (index `index`); `Some` when a change is declared.
+    fn feed(&mut self, index: u64, episode: Vec<Transition>) -> Option<Declared> {
+        let t = self.test(&episode);
+        match t {
+            Some(t) if t.anomalous => {
+                self.pending.push((episode, t));
+                if self.pending.len() >= self.opts.confirm {
+                    let first = self.pending[0].1;
+                    self.model.clear();
+                    for (ep, _) in std::mem::take(&mut self.pending) {
+                        self.add(&ep);
+                    }
+                    if index + 1 >= self.blocked_until {
+                        self.blocked_until = index + 1 + self.opts.refractory_episodes;
+                        return Some(Declared {
+                            p_value: Some(first.p_value),
+                            score: Some(first.log_q),
+                            extent: Some(first.log_q),
+                        });
+                    }
+                }
+                None
+            }
+            _ => {
+                for (ep, _) in std::mem::take(&mut self.pending) {
+                    self.add(&ep);
+                }
+                self.add(&episode);
+                None
+            }
+        }
+    }
 }
 
 impl ChangeDetector for ResidualDetector {
@@ -95,26 +242,92 @@ impl ChangeDetector for ResidualDetector {
             if ep.states.len() < 2 {
                 continue;
             }
+            let sd = self.model.output_dim();
+            if ep.states[0].len() != sd {
+                return Err(ExperimentError::Invalid(format!(
+                    "darl-plus: states have {} values, the model expects {sd}",
+                    ep.states[0].len()
+                )));
+            }
             let tr: Vec<Transition> = (0..ep.states.len() - 1)
                 .map(|t| Transition {
                     s: ep.states[t].clone(),
-                    a: self.encode(&ep.actions[t]),
+                    a: self.inputs(&ep.states[t], &ep.actions[t]),
                     s_next: ep.states[t + 1].clone(),
                 })
                 .collect();
-            let d = self
-                .det
-                .update(&tr)
-                .map_err(|e| ExperimentError::Invalid(format!("dynamics-residual: {e}")))?;
-            if d.changed && ep.index + 1 >= self.blocked_until && out.is_none() {
-                self.blocked_until = ep.index + 1 + self.refractory;
-                out = Some(Declared {
-                    p_value: d.p_value,
-                    score: d.score,
-                    extent: d.extent,
-                });
+            if let Some(d) = self.feed(ep.index, tr) {
+                out.get_or_insert(d);
             }
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::episodes::EpisodeRecord;
+
+    /// A 1-d linear system s' = s + 0.1·a·g, g = 1 then 3 from episode 30;
+    /// the actions cycle deterministically, plus a tiny deterministic wobble.
+    fn episode(i: u64) -> EpisodeRecord {
+        let g = if i >= 30 { 3.0 } else { 1.0 };
+        let mut s = 0.0f64;
+        let (mut states, mut actions) = (Vec::new(), Vec::new());
+        for t in 0..60u64 {
+            let a = ((t * 7 + i * 3) % 5 > 1) as u8 as f64;
+            states.push(vec![s]);
+            actions.push(vec![a]);
+            let wobble = 1e-3 * (((t * 13 + i * 17) % 11) as f64 - 5.0);
+            s += 0.1 * (2.0 * a - 1.0) * g + wobble;
+        }
+        EpisodeRecord {
+            index: i,
+            ret: 60.0,
+            length: 60,
+            stage: 0,
+            env_step: 0,
+            states,
+            actions,
+        }
+    }
+
+    fn alarms(confirm: usize) -> Vec<u64> {
+        let o = DarlPlusOptions {
+            confirm,
+            ..DarlPlusOptions::default()
+        };
+        let mut d = ResidualDetector::new(
+            &o,
+            &Space::box_uniform(-1.0, 1.0, vec![1]),
+            &Space::discrete(2),
+            0,
+        )
+        .unwrap();
+        let mut out = Vec::new();
+        for i in 0..60 {
+            let e = [episode(i)];
+            let ev = Evidence {
+                update: i,
+                episodes_done: i + 1,
+                env_step: 0,
+                d_c: 1.0,
+                new_episodes: &e,
+            };
+            if d.observe(&ev).unwrap().is_some() {
+                out.push(i + 1);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_persistent_change_is_declared_after_confirmation() {
+        // Episode 30 is the first changed one: with confirm = 3 the change is
+        // declared when episode 32 ends (33 episodes done); with confirm = 1
+        // at once (31 done). Nothing else alarms.
+        assert_eq!(alarms(3), vec![33]);
+        assert_eq!(alarms(1), vec![31]);
     }
 }

@@ -38,14 +38,38 @@ pub mod darl_plus;
 /// The base methods (without `-oracle`), with one line each.
 pub const METHODS: [(&str, &str); 9] = [
     ("ppo", "plain PPO, no detection, no adaptation"),
-    ("darl", "DARL: policy d_c (3-sigma window) joined with episodic MMD, DARL adapter"),
-    ("darl-policy-only", "DARL with policy detection alone (Table 3.4)"),
-    ("darl-episodic-only", "DARL with episodic MMD detection alone (Table 3.4)"),
-    ("darl-plus", "nsrl: dynamics-residual detector with DARL's adapter"),
-    ("gem", "GEM projection at the true change points (as the thesis runs it)"),
-    ("crl-unsup", "CRL-Unsup: reward moving-average detector + EWC"),
-    ("odcp", "ODCP: Dirichlet likelihood-ratio detector + restart"),
-    ("restart", "restart at each detected change (run as restart-oracle)"),
+    (
+        "darl",
+        "DARL: policy d_c (3-sigma window) joined with episodic MMD, DARL adapter",
+    ),
+    (
+        "darl-policy-only",
+        "DARL with policy detection alone (Table 3.4)",
+    ),
+    (
+        "darl-episodic-only",
+        "DARL with episodic MMD detection alone (Table 3.4)",
+    ),
+    (
+        "darl-plus",
+        "nsrl: dynamics-residual detector with DARL's adapter",
+    ),
+    (
+        "gem",
+        "GEM projection at the true change points (as the thesis runs it)",
+    ),
+    (
+        "crl-unsup",
+        "CRL-Unsup: reward moving-average detector + EWC",
+    ),
+    (
+        "odcp",
+        "ODCP: Dirichlet likelihood-ratio detector + restart",
+    ),
+    (
+        "restart",
+        "restart at each detected change (run as restart-oracle)",
+    ),
 ];
 
 /// The detector part of a method.
@@ -258,12 +282,25 @@ pub fn build_detector(
     Ok(match spec.detector {
         DetectorKind::None => Box::new(NoDetector),
         DetectorKind::Oracle => Box::new(baselines::OracleDetector::new(change_points)),
-        DetectorKind::DarlJoint => Box::new(darl::DarlDetector::new(&cfg.darl, darl::Mode::Joint, seed)?),
-        DetectorKind::DarlPolicy => Box::new(darl::DarlDetector::new(&cfg.darl, darl::Mode::PolicyOnly, seed)?),
-        DetectorKind::DarlEpisodic => {
-            Box::new(darl::DarlDetector::new(&cfg.darl, darl::Mode::EpisodicOnly, seed)?)
+        DetectorKind::DarlJoint => {
+            Box::new(darl::DarlDetector::new(&cfg.darl, darl::Mode::Joint, seed)?)
         }
-        DetectorKind::DynamicsResidual => Box::new(darl_plus::ResidualDetector::new(&cfg.darl_plus, obs_space, act_space, seed)?),
+        DetectorKind::DarlPolicy => Box::new(darl::DarlDetector::new(
+            &cfg.darl,
+            darl::Mode::PolicyOnly,
+            seed,
+        )?),
+        DetectorKind::DarlEpisodic => Box::new(darl::DarlDetector::new(
+            &cfg.darl,
+            darl::Mode::EpisodicOnly,
+            seed,
+        )?),
+        DetectorKind::DynamicsResidual => Box::new(darl_plus::ResidualDetector::new(
+            &cfg.darl_plus,
+            obs_space,
+            act_space,
+            seed,
+        )?),
         DetectorKind::CrlUnsup => Box::new(baselines::CrlUnsupDetector::new(&cfg.crl_unsup)?),
         DetectorKind::Odcp => Box::new(baselines::OdcpDetector::new(&cfg.odcp, seed)?),
     })
@@ -292,12 +329,18 @@ mod tests {
     #[test]
     fn names_parse_and_oracle_bypasses_the_detector() {
         let d = parse("darl").unwrap();
-        assert_eq!((d.detector, d.adapter, d.oracle), (DetectorKind::DarlJoint, AdapterKind::Darl, false));
+        assert_eq!(
+            (d.detector, d.adapter, d.oracle),
+            (DetectorKind::DarlJoint, AdapterKind::Darl, false)
+        );
         let o = parse("darl-oracle").unwrap();
         assert_eq!((o.detector, o.oracle), (DetectorKind::Oracle, true));
         assert_eq!(o.label(), "darl-oracle");
         assert_eq!(parse("gem").unwrap().label(), "gem");
-        assert_eq!(parse("restart-oracle").unwrap().adapter, AdapterKind::Restart);
+        assert_eq!(
+            parse("restart-oracle").unwrap().adapter,
+            AdapterKind::Restart
+        );
         let e = parse("darll").unwrap_err().to_string();
         assert!(e.contains("darll") && e.contains("darl-plus"), "{e}");
         assert!(parse("restart").is_err());
