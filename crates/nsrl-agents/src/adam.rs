@@ -49,7 +49,12 @@ impl Adam {
         let step_size = (lr / bc1) as f32;
         let sqrt_bc2 = bc2.sqrt() as f32;
         let eps = self.eps as f32;
-        for (((p, &g), m), v) in params.iter_mut().zip(grad).zip(&mut self.m).zip(&mut self.v) {
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grad)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
             *p -= step_size * *m / (v.sqrt() / sqrt_bc2 + eps);

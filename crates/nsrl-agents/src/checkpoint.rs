@@ -86,7 +86,12 @@ fn ck<E: std::fmt::Display>(e: E) -> AgentError {
 impl Ppo {
     /// Saves the learner (and the caller's `extra` JSON and tensors) to
     /// `path` atomically.
-    pub fn save(&self, path: &Path, extra: &serde_json::Value, tensors: &[ExtraTensor]) -> Result<()> {
+    pub fn save(
+        &self,
+        path: &Path,
+        extra: &serde_json::Value,
+        tensors: &[ExtraTensor],
+    ) -> Result<()> {
         let state = PpoState {
             format: FORMAT,
             config: self.cfg.clone(),
@@ -112,9 +117,21 @@ impl Ppo {
         };
         let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
         for e in &self.layout().entries {
-            named.push((format!("params.{}", e.name), e.shape.clone(), bytes(e.slice(&self.theta))));
-            named.push((format!("adam.m.{}", e.name), e.shape.clone(), bytes(e.slice(&self.adam.m))));
-            named.push((format!("adam.v.{}", e.name), e.shape.clone(), bytes(e.slice(&self.adam.v))));
+            named.push((
+                format!("params.{}", e.name),
+                e.shape.clone(),
+                bytes(e.slice(&self.theta)),
+            ));
+            named.push((
+                format!("adam.m.{}", e.name),
+                e.shape.clone(),
+                bytes(e.slice(&self.adam.m)),
+            ));
+            named.push((
+                format!("adam.v.{}", e.name),
+                e.shape.clone(),
+                bytes(e.slice(&self.adam.v)),
+            ));
         }
         for (name, shape, v) in tensors {
             if shape.iter().product::<usize>() != v.len() {
@@ -128,10 +145,18 @@ impl Ppo {
         }
         let views = named
             .iter()
-            .map(|(n, s, b)| Ok((n.clone(), TensorView::new(Dtype::F32, s.clone(), b).map_err(ck)?)))
+            .map(|(n, s, b)| {
+                Ok((
+                    n.clone(),
+                    TensorView::new(Dtype::F32, s.clone(), b).map_err(ck)?,
+                ))
+            })
             .collect::<Result<Vec<_>>>()?;
         let mut meta = HashMap::new();
-        meta.insert("nsrl.ppo".to_string(), serde_json::to_string(&state).map_err(ck)?);
+        meta.insert(
+            "nsrl.ppo".to_string(),
+            serde_json::to_string(&state).map_err(ck)?,
+        );
         meta.insert("nsrl.extra".to_string(), extra.to_string());
         let tmp = path.with_extension("tmp");
         safetensors::serialize_to_file(views, Some(meta), &tmp).map_err(ck)?;
@@ -152,7 +177,10 @@ impl Ppo {
         )
         .map_err(ck)?;
         if state.format != FORMAT {
-            return Err(ck(format!("format {} (this build reads {FORMAT})", state.format)));
+            return Err(ck(format!(
+                "format {} (this build reads {FORMAT})",
+                state.format
+            )));
         }
         let extra: serde_json::Value = match meta.get("nsrl.extra") {
             Some(s) => serde_json::from_str(s).map_err(ck)?,
@@ -173,9 +201,15 @@ impl Ppo {
                 ("adam.v.", &mut adam.v),
             ] {
                 let name = format!("{prefix}{}", e.name);
-                let t = st.tensor(&name).map_err(|_| ck(format!("tensor {name} missing")))?;
+                let t = st
+                    .tensor(&name)
+                    .map_err(|_| ck(format!("tensor {name} missing")))?;
                 if t.shape() != e.shape.as_slice() || t.dtype() != Dtype::F32 {
-                    return Err(ck(format!("tensor {name} has shape {:?}, expected {:?}", t.shape(), e.shape)));
+                    return Err(ck(format!(
+                        "tensor {name} has shape {:?}, expected {:?}",
+                        t.shape(),
+                        e.shape
+                    )));
                 }
                 e.slice_mut(dst).copy_from_slice(&floats(t.data()));
             }
@@ -209,7 +243,11 @@ impl Ppo {
         names.sort();
         for n in names {
             let t = st.tensor(&n).map_err(ck)?;
-            tensors.push((n["extra.".len()..].to_string(), t.shape().to_vec(), floats(t.data())));
+            tensors.push((
+                n["extra.".len()..].to_string(),
+                t.shape().to_vec(),
+                floats(t.data()),
+            ));
         }
         Ok((ppo, extra, tensors))
     }

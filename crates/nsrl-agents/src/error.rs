@@ -39,18 +39,29 @@ pub enum AgentError {
     #[error("checkpoint: {0}")]
     Checkpoint(String),
     /// A failure inside candle.
-    #[error("tensor backend: {0}")]
+    #[error(transparent)]
     Candle(#[from] candle_core::Error),
     /// A failure of the environment.
-    #[error("environment: {0}")]
+    #[error(transparent)]
     Env(#[from] nsrl_envs::EnvError),
     /// A file-system error, with the path involved.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The path being read or written.
         path: String,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
+    },
+    /// A config file that does not parse or has unknown fields.
+    #[error("invalid config: {0}")]
+    ConfigFile(String),
+    /// A folder that holds no (resumable) run.
+    #[error("{dir} holds no run to resume: {why}")]
+    NotARun {
+        /// The folder given.
+        dir: String,
+        /// What is missing.
+        why: String,
     },
     /// A hook (adapter) failed.
     #[error("update hook: {0}")]
@@ -77,7 +88,7 @@ impl AgentError {
     pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Self {
         AgentError::Io {
             path: path.as_ref().display().to_string(),
-            source,
+            error: source,
         }
     }
 }

@@ -13,6 +13,7 @@ use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};
 
 /// `tanh(x)` by Eigen's `generic_fast_tanh_float` rational approximation.
 #[inline]
+#[allow(clippy::excessive_precision)] // Eigen's coefficients, kept verbatim
 pub fn tanh(x: f32) -> f32 {
     const A1: f32 = 4.893_524_6e-3;
     const A3: f32 = 6.372_619_3e-4;
@@ -44,7 +45,9 @@ fn contiguous<'a>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Resul
     let data = s.as_slice::<f32>()?;
     match l.contiguous_offsets() {
         Some((a, b)) => Ok(&data[a..b]),
-        None => Err(candle_core::Error::Msg(format!("{op}: input must be contiguous f32"))),
+        None => Err(candle_core::Error::Msg(format!(
+            "{op}: input must be contiguous f32"
+        ))),
     }
 }
 
@@ -58,11 +61,22 @@ impl CustomOp1 for FastTanh {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let x = contiguous(s, l, "fast-tanh")?;
-        Ok((CpuStorage::F32(x.iter().map(|&v| tanh(v)).collect()), l.shape().clone()))
+        Ok((
+            CpuStorage::F32(x.iter().map(|&v| tanh(v)).collect()),
+            l.shape().clone(),
+        ))
     }
 
-    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(res.contiguous()?.apply_op2(&grad_res.contiguous()?, TanhGrad)?))
+    fn bwd(
+        &self,
+        _arg: &Tensor,
+        res: &Tensor,
+        grad_res: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(
+            res.contiguous()?
+                .apply_op2(&grad_res.contiguous()?, TanhGrad)?,
+        ))
     }
 }
 
@@ -84,7 +98,9 @@ impl CustomOp2 for TanhGrad {
         let y = contiguous(s1, l1, "fast-tanh-grad")?;
         let g = contiguous(s2, l2, "fast-tanh-grad")?;
         if y.len() != g.len() {
-            return Err(candle_core::Error::Msg("fast-tanh-grad: shape mismatch".into()));
+            return Err(candle_core::Error::Msg(
+                "fast-tanh-grad: shape mismatch".into(),
+            ));
         }
         let out = y.iter().zip(g).map(|(&y, &g)| g * (1.0 - y * y)).collect();
         Ok((CpuStorage::F32(out), l1.shape().clone()))

@@ -14,16 +14,37 @@
 //! Layouts are row-major: activations `[B, width]`, weights `[out, in]`.
 
 use crate::layout::ParamLayout;
-use crate::policy::{ActionKind, ActorCritic, Activation};
+use crate::policy::{ActionKind, Activation, ActorCritic};
 use crate::rollout::Minibatch;
 
 /// `C (m×n, row-major) = [C +] op(A) · op(B)` with `op(A)` m×k and `op(B)`
 /// k×n; `a_t`/`b_t` say that A is stored as k×m / B as n×k (transposed).
 #[allow(clippy::too_many_arguments)]
-fn matmul(c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize, a_t: bool, b_t: bool, acc: bool) {
-    assert!(c.len() >= m * n && a.len() >= m * k && b.len() >= k * n, "matmul: buffers too small");
-    let (a_rs, a_cs) = if a_t { (1, m as isize) } else { (k as isize, 1) };
-    let (b_rs, b_cs) = if b_t { (1, k as isize) } else { (n as isize, 1) };
+fn matmul(
+    c: &mut [f32],
+    a: &[f32],
+    b: &[f32],
+    m: usize,
+    n: usize,
+    k: usize,
+    a_t: bool,
+    b_t: bool,
+    acc: bool,
+) {
+    assert!(
+        c.len() >= m * n && a.len() >= m * k && b.len() >= k * n,
+        "matmul: buffers too small"
+    );
+    let (a_rs, a_cs) = if a_t {
+        (1, m as isize)
+    } else {
+        (k as isize, 1)
+    };
+    let (b_rs, b_cs) = if b_t {
+        (1, k as isize)
+    } else {
+        (n as isize, 1)
+    };
     // SAFETY: the asserts above guarantee every index gemm touches
     // (row-major C of m×n; A, B of m·k and k·n elements with the strides
     // above) lies inside the slices; C does not alias A or B (&mut).
@@ -67,7 +88,17 @@ fn forward(
         let we = &layout.entries[wi];
         let (out, inp) = (we.shape[0], we.shape[1]);
         let mut z = vec![0f32; b * out];
-        matmul(&mut z, &acts[l], we.slice(theta), b, out, inp, false, true, false);
+        matmul(
+            &mut z,
+            &acts[l],
+            we.slice(theta),
+            b,
+            out,
+            inp,
+            false,
+            true,
+            false,
+        );
         let bias = layout.entries[bi].slice(theta);
         let last = l + 1 == layers.len();
         for row in z.chunks_exact_mut(out) {
@@ -101,7 +132,17 @@ fn backward(
         let we = &layout.entries[wi];
         let (out, inp) = (we.shape[0], we.shape[1]);
         // dW = dZᵀ · X_in  (out × in)
-        matmul(we.slice_mut(grad), &dz, &acts[l], out, inp, b, true, false, true);
+        matmul(
+            we.slice_mut(grad),
+            &dz,
+            &acts[l],
+            out,
+            inp,
+            b,
+            true,
+            false,
+            true,
+        );
         let db = layout.entries[bi].slice_mut(grad);
         for row in dz.chunks_exact(out) {
             for (g, &d) in db.iter_mut().zip(row) {
@@ -113,7 +154,17 @@ fn backward(
         }
         // dX_in = dZ · W  (b × in), then through the previous activation.
         let mut dx = vec![0f32; b * inp];
-        matmul(&mut dx, &dz, we.slice(theta), b, inp, out, false, false, false);
+        matmul(
+            &mut dx,
+            &dz,
+            we.slice(theta),
+            b,
+            inp,
+            out,
+            false,
+            false,
+            false,
+        );
         for (d, &h) in dx.iter_mut().zip(&acts[l]) {
             *d *= match act {
                 Activation::Tanh => 1.0 - h * h,
@@ -150,7 +201,13 @@ pub(crate) struct Coefs {
 
 /// The PPO loss and its gradient with parameters `theta` on `mb`, with the
 /// (already normalised) advantages `adv`.
-pub(crate) fn loss_and_grad(net: &ActorCritic, theta: &[f32], mb: &Minibatch, adv: &[f32], c: &Coefs) -> FusedOut {
+pub(crate) fn loss_and_grad(
+    net: &ActorCritic,
+    theta: &[f32],
+    mb: &Minibatch,
+    adv: &[f32],
+    c: &Coefs,
+) -> FusedOut {
     let layout = net.layout();
     let b = mb.len();
     let bf = b as f32;
@@ -218,9 +275,7 @@ pub(crate) fn loss_and_grad(net: &ActorCritic, theta: &[f32], mb: &Minibatch, ad
         pg += s1.min(s2);
         // candle's min/max/clamp split the gradient equally at ties.
         let inside = r > 1.0 - eps && r < 1.0 + eps;
-        let w = if inside {
-            1.0
-        } else if s1 < s2 {
+        let w = if inside || s1 < s2 {
             1.0
         } else if s1 == s2 {
             0.5
@@ -238,7 +293,8 @@ pub(crate) fn loss_and_grad(net: &ActorCritic, theta: &[f32], mb: &Minibatch, ad
                 for j in 0..*n {
                     let p = p_all[i * n + j];
                     let onehot = if j == ai { 1.0 } else { 0.0 };
-                    d_out[i * n + j] = g_logp[i] * (onehot - p) + ent_coef / bf * p * (logp_all[i * n + j] + ent[i]);
+                    d_out[i * n + j] = g_logp[i] * (onehot - p)
+                        + ent_coef / bf * p * (logp_all[i * n + j] + ent[i]);
                 }
             }
         }
@@ -261,7 +317,16 @@ pub(crate) fn loss_and_grad(net: &ActorCritic, theta: &[f32], mb: &Minibatch, ad
             }
         }
     }
-    backward(layout, theta, net.actor_layers(), act, &a_acts, d_out, b, &mut grad);
+    backward(
+        layout,
+        theta,
+        net.actor_layers(),
+        act,
+        &a_acts,
+        d_out,
+        b,
+        &mut grad,
+    );
 
     // Critic.
     let c_acts = forward(layout, theta, net.critic_layers(), act, &mb.obs, b);
@@ -279,9 +344,7 @@ pub(crate) fn loss_and_grad(net: &ActorCritic, theta: &[f32], mb: &Minibatch, ad
             let (a2, b2) = (e * e, ec * ec);
             vl += a2.max(b2);
             let inside = dlt > -cv && dlt < cv;
-            let w = if inside {
-                1.0
-            } else if a2 > b2 {
+            let w = if inside || a2 > b2 {
                 1.0
             } else if a2 == b2 {
                 0.5
@@ -295,7 +358,16 @@ pub(crate) fn loss_and_grad(net: &ActorCritic, theta: &[f32], mb: &Minibatch, ad
         }
     }
     let value_loss = vl / bf;
-    backward(layout, theta, net.critic_layers(), act, &c_acts, dv, b, &mut grad);
+    backward(
+        layout,
+        theta,
+        net.critic_layers(),
+        act,
+        &c_acts,
+        dv,
+        b,
+        &mut grad,
+    );
     let entropy = ent_sum / bf;
     let loss = policy_loss + vf * value_loss - ent_coef * entropy;
     FusedOut {

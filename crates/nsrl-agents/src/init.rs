@@ -12,8 +12,14 @@ use rand_distr::StandardNormal;
 /// (whichever are fewer), scaled by `gain`.
 pub fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mut R) -> Vec<f32> {
     // Work on a tall matrix m × n (m >= n) and orthonormalise its columns.
-    let (m, n) = if rows >= cols { (rows, cols) } else { (cols, rows) };
-    let mut a: Vec<f64> = (0..m * n).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
+    let (m, n) = if rows >= cols {
+        (rows, cols)
+    } else {
+        (cols, rows)
+    };
+    let mut a: Vec<f64> = (0..m * n)
+        .map(|_| rng.sample::<f64, _>(StandardNormal))
+        .collect();
     // a[i * n + j]: row i, column j.
     for j in 0..n {
         for k in 0..j {
@@ -22,7 +28,10 @@ pub fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mu
                 a[i * n + j] -= d * a[i * n + k];
             }
         }
-        let norm: f64 = (0..m).map(|i| a[i * n + j] * a[i * n + j]).sum::<f64>().sqrt();
+        let norm: f64 = (0..m)
+            .map(|i| a[i * n + j] * a[i * n + j])
+            .sum::<f64>()
+            .sqrt();
         let norm = if norm > 0.0 { norm } else { 1.0 };
         for i in 0..m {
             a[i * n + j] /= norm;
@@ -31,7 +40,11 @@ pub fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mu
     let mut out = vec![0f32; rows * cols];
     for r in 0..rows {
         for c in 0..cols {
-            let v = if rows >= cols { a[r * n + c] } else { a[c * n + r] };
+            let v = if rows >= cols {
+                a[r * n + c]
+            } else {
+                a[c * n + r]
+            };
             out[r * cols + c] = (v * gain) as f32;
         }
     }
@@ -49,9 +62,13 @@ mod tests {
         for a in 0..k {
             for b in 0..k {
                 g[a * k + b] = if by_rows {
-                    (0..cols).map(|c| w[a * cols + c] as f64 * w[b * cols + c] as f64).sum()
+                    (0..cols)
+                        .map(|c| w[a * cols + c] as f64 * w[b * cols + c] as f64)
+                        .sum()
                 } else {
-                    (0..rows).map(|r| w[r * cols + a] as f64 * w[r * cols + b] as f64).sum()
+                    (0..rows)
+                        .map(|r| w[r * cols + a] as f64 * w[r * cols + b] as f64)
+                        .sum()
                 };
             }
         }

@@ -137,7 +137,10 @@ impl ParamLayout {
 
 /// Euclidean norm of a slice, accumulated in `f64`.
 pub fn l2(x: &[f32]) -> f64 {
-    x.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>().sqrt()
+    x.iter()
+        .map(|&v| (v as f64) * (v as f64))
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// Euclidean norm of `a - b`, accumulated in `f64`.
@@ -211,9 +214,27 @@ mod tests {
     #[test]
     fn layout_offsets_are_contiguous_and_dc_matches_hand_value() {
         let mut l = ParamLayout::default();
-        l.push("actor.0.weight".into(), vec![2, 2], NetPart::Actor, ParamKind::Weight, 0);
-        l.push("actor.0.bias".into(), vec![2], NetPart::Actor, ParamKind::Bias, 0);
-        l.push("critic.0.weight".into(), vec![1, 2], NetPart::Critic, ParamKind::Weight, 0);
+        l.push(
+            "actor.0.weight".into(),
+            vec![2, 2],
+            NetPart::Actor,
+            ParamKind::Weight,
+            0,
+        );
+        l.push(
+            "actor.0.bias".into(),
+            vec![2],
+            NetPart::Actor,
+            ParamKind::Bias,
+            0,
+        );
+        l.push(
+            "critic.0.weight".into(),
+            vec![1, 2],
+            NetPart::Critic,
+            ParamKind::Weight,
+            0,
+        );
         assert_eq!(l.len(), 8);
         assert_eq!(l.entries[2].offset, 6);
         assert_eq!(l.part_range(NetPart::Actor), 0..6);

@@ -207,6 +207,27 @@ pub struct ActorCritic {
 
 const HALF_LN_2PI: f32 = 0.918_938_5;
 
+/// Dot product with eight independent accumulators, so the compiler can
+/// vectorise it (a plain `zip().sum()` of `f32` is a serial chain of adds:
+/// about 12 µs per CartPole forward instead of ~1 µs). Deterministic: the
+/// summation order is fixed.
+#[inline]
+fn dot8(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
 impl ActorCritic {
     /// Builds the network for the given spaces (observations: a `Box`).
     pub fn new(cfg: &NetConfig, obs_space: &Space, act_space: &Space) -> Result<Self> {
@@ -366,7 +387,7 @@ impl ActorCritic {
             let next: Vec<f32> = (0..out)
                 .map(|o| {
                     let row = &w[o * inp..(o + 1) * inp];
-                    let s = b[o] + row.iter().zip(&cur).map(|(a, c)| a * c).sum::<f32>();
+                    let s = b[o] + dot8(row, &cur);
                     if last {
                         s
                     } else {
@@ -407,7 +428,10 @@ impl ActorCritic {
                 let idx = if deterministic {
                     out.iter()
                         .enumerate()
-                        .fold((0, f32::NEG_INFINITY), |acc, (i, &z)| if z > acc.1 { (i, z) } else { acc })
+                        .fold(
+                            (0, f32::NEG_INFINITY),
+                            |acc, (i, &z)| if z > acc.1 { (i, z) } else { acc },
+                        )
                         .0
                 } else {
                     let u: f32 = rng.random();
@@ -425,13 +449,18 @@ impl ActorCritic {
                 (vec![idx as f32], out[idx] - lse)
             }
             ActionKind::Gaussian { .. } => {
-                let ls = self.layout.entries[self.log_std.expect("gaussian has log_std")].slice(theta);
+                let ls =
+                    self.layout.entries[self.log_std.expect("gaussian has log_std")].slice(theta);
                 let mut logp = 0.0;
                 let a: Vec<f32> = out
                     .iter()
                     .zip(ls)
                     .map(|(&mu, &l)| {
-                        let eps: f32 = if deterministic { 0.0 } else { rng.sample(StandardNormal) };
+                        let eps: f32 = if deterministic {
+                            0.0
+                        } else {
+                            rng.sample(StandardNormal)
+                        };
                         logp += -0.5 * eps * eps - l - HALF_LN_2PI;
                         mu + l.exp() * eps
                     })
@@ -446,14 +475,22 @@ impl ActorCritic {
         self.layout
             .entries
             .iter()
-            .map(|e| Ok(Var::from_slice(e.slice(theta), e.shape.as_slice(), &self.device)?))
+            .map(|e| {
+                Ok(Var::from_slice(
+                    e.slice(theta),
+                    e.shape.as_slice(),
+                    &self.device,
+                )?)
+            })
             .collect()
     }
 
     fn mlp(&self, vars: &[Var], layers: &[(usize, usize)], x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
         for (l, &(wi, bi)) in layers.iter().enumerate() {
-            h = h.matmul(&vars[wi].as_tensor().t()?)?.broadcast_add(vars[bi].as_tensor())?;
+            h = h
+                .matmul(&vars[wi].as_tensor().t()?)?
+                .broadcast_add(vars[bi].as_tensor())?;
             if l + 1 < layers.len() {
                 h = self.cfg.activation.apply(&h)?;
             }
@@ -511,18 +548,28 @@ impl ActorCritic {
                 let idx: Vec<u32> = actions.iter().map(|&a| a as u32).collect();
                 Tensor::from_vec(idx, (batch, 1), &self.device)?
             }
-            ActionKind::Gaussian { dim, .. } => Tensor::from_slice(actions, (batch, *dim), &self.device)?,
+            ActionKind::Gaussian { dim, .. } => {
+                Tensor::from_slice(actions, (batch, *dim), &self.device)?
+            }
         })
     }
 
     /// Observations as a `[B, obs_dim]` tensor.
     pub fn obs_tensor(&self, obs: &[f32], batch: usize) -> Result<Tensor> {
-        Ok(Tensor::from_slice(obs, (batch, self.obs_dim), &self.device)?)
+        Ok(Tensor::from_slice(
+            obs,
+            (batch, self.obs_dim),
+            &self.device,
+        )?)
     }
 
     /// Flattens candle gradients of `vars` into one vector in layout order
     /// (zeros for a variable the loss does not depend on).
-    pub fn flat_grad(&self, vars: &[Var], grads: &candle_core::backprop::GradStore) -> Result<Vec<f32>> {
+    pub fn flat_grad(
+        &self,
+        vars: &[Var],
+        grads: &candle_core::backprop::GradStore,
+    ) -> Result<Vec<f32>> {
         let mut g = vec![0f32; self.layout.len()];
         for (e, v) in self.layout.entries.iter().zip(vars) {
             if let Some(t) = grads.get(v.as_tensor()) {
@@ -541,7 +588,11 @@ mod tests {
 
     fn spaces() -> (Space, Space, Space) {
         let obs = Space::box1(vec![-1.0; 3], vec![1.0; 3]);
-        (obs, Space::discrete(4), Space::box1(vec![-2.0; 2], vec![2.0; 2]))
+        (
+            obs,
+            Space::discrete(4),
+            Space::box1(vec![-2.0; 2], vec![2.0; 2]),
+        )
     }
 
     #[test]
@@ -564,7 +615,11 @@ mod tests {
             let (a, logp) = net.act(&theta, &obs, false, &mut rng);
             let vars = net.vars(&theta).unwrap();
             let ev = net
-                .evaluate(&vars, &net.obs_tensor(&obs, 1).unwrap(), &net.actions_tensor(&a, 1).unwrap())
+                .evaluate(
+                    &vars,
+                    &net.obs_tensor(&obs, 1).unwrap(),
+                    &net.actions_tensor(&a, 1).unwrap(),
+                )
                 .unwrap();
             let lp = ev.log_prob.to_vec1::<f32>().unwrap()[0];
             let v = ev.value.to_vec1::<f32>().unwrap()[0];
@@ -590,7 +645,11 @@ mod tests {
         let a = [1.0f32, -0.5];
         let vars = net.vars(&theta).unwrap();
         let ev = net
-            .evaluate(&vars, &net.obs_tensor(&obs, 1).unwrap(), &net.actions_tensor(&a, 1).unwrap())
+            .evaluate(
+                &vars,
+                &net.obs_tensor(&obs, 1).unwrap(),
+                &net.actions_tensor(&a, 1).unwrap(),
+            )
             .unwrap();
         let sigma = 0.5f64.exp();
         let want: f64 = (0..2)

@@ -210,7 +210,11 @@ impl PpoConfig {
     pub fn check(&self) -> Result<()> {
         fn int(name: &str, v: usize, lo: usize, hi: usize) -> Result<()> {
             if v < lo || v > hi {
-                return Err(AgentError::config(&format!("ppo.{name}"), v, &format!("{lo}..={hi}")));
+                return Err(AgentError::config(
+                    &format!("ppo.{name}"),
+                    v,
+                    &format!("{lo}..={hi}"),
+                ));
             }
             Ok(())
         }
@@ -226,21 +230,41 @@ impl PpoConfig {
         int("n_epochs", self.n_epochs, 1, 1000)?;
         let lr = self.learning_rate;
         real("learning_rate", lr, lr > 0.0 && lr <= 1.0, "(0, 1]")?;
-        real("gamma", self.gamma, (0.0..=1.0).contains(&self.gamma), "[0, 1]")?;
+        real(
+            "gamma",
+            self.gamma,
+            (0.0..=1.0).contains(&self.gamma),
+            "[0, 1]",
+        )?;
         let lam = self.gae_lambda;
         real("gae_lambda", lam, (0.0..=1.0).contains(&lam), "[0, 1]")?;
         let c = self.clip_range;
         real("clip_range", c, c > 0.0 && c <= 10.0, "(0, 10]")?;
         let cv = self.clip_range_vf;
-        real("clip_range_vf", cv, (0.0..=1e6).contains(&cv), "[0, 1e6] (0 = off)")?;
+        real(
+            "clip_range_vf",
+            cv,
+            (0.0..=1e6).contains(&cv),
+            "[0, 1e6] (0 = off)",
+        )?;
         let e = self.ent_coef;
         real("ent_coef", e, (0.0..=10.0).contains(&e), "[0, 10]")?;
         let v = self.vf_coef;
         real("vf_coef", v, (0.0..=100.0).contains(&v), "[0, 100]")?;
         let g = self.max_grad_norm;
-        real("max_grad_norm", g, (0.0..=1e6).contains(&g), "[0, 1e6] (0 = off)")?;
+        real(
+            "max_grad_norm",
+            g,
+            (0.0..=1e6).contains(&g),
+            "[0, 1e6] (0 = off)",
+        )?;
         let k = self.target_kl;
-        real("target_kl", k, (0.0..=10.0).contains(&k), "[0, 10] (0 = off)")?;
+        real(
+            "target_kl",
+            k,
+            (0.0..=10.0).contains(&k),
+            "[0, 10] (0 = off)",
+        )?;
         let ae = self.adam_eps;
         real("adam_eps", ae, ae > 0.0 && ae < 1.0, "(0, 1)")?;
         self.net.check("ppo.net.")
@@ -339,7 +363,8 @@ impl PpoLoss {
             (&ev.value - &ret)?.sqr()?.mean_all()?
         };
         let entropy = ev.entropy.mean_all()?;
-        let mut loss = ((&policy_loss + (&value_loss * self.vf_coef)?)? - (&entropy * self.ent_coef)?)?;
+        let mut loss =
+            ((&policy_loss + (&value_loss * self.vf_coef)?)? - (&entropy * self.ent_coef)?)?;
         if let Some(h) = hook {
             let ctx = LossContext {
                 net: &self.net,
@@ -574,7 +599,13 @@ impl Ppo {
         self.layout()
             .entries
             .iter()
-            .map(|e| (e.name.clone(), e.slice(&self.theta), l2(e.slice(&self.theta))))
+            .map(|e| {
+                (
+                    e.name.clone(),
+                    e.slice(&self.theta),
+                    l2(e.slice(&self.theta)),
+                )
+            })
             .collect()
     }
 
@@ -583,7 +614,9 @@ impl Ppo {
     /// and counters continue.
     pub fn reinit(&mut self) {
         self.reinits += 1;
-        self.theta = self.net().init_params(&mut init_rng(self.seed, self.reinits));
+        self.theta = self
+            .net()
+            .init_params(&mut init_rng(self.seed, self.reinits));
         self.adam = Adam::new(self.theta.len(), self.cfg.adam_eps);
     }
 
@@ -741,7 +774,11 @@ impl Ppo {
         }
         let last = self.obs.as_deref().expect("set in the loop");
         for e in 0..n {
-            r.last_values.push(self.loss.net().value(&self.theta, &last[e * od..(e + 1) * od]));
+            r.last_values.push(
+                self.loss
+                    .net()
+                    .value(&self.theta, &last[e * od..(e + 1) * od]),
+            );
         }
         r.compute_advantages(self.cfg.gamma, self.cfg.gae_lambda);
         Ok(r)
@@ -829,7 +866,9 @@ impl Ppo {
             idx.shuffle(&mut self.rng);
             for (index, chunk) in idx.chunks(self.cfg.batch_size).enumerate() {
                 let mb = rollout.minibatch(chunk);
-                let mut lg = self.loss.loss_and_grad(&self.theta, &mb, Some(&mut *hook))?;
+                let mut lg = self
+                    .loss
+                    .loss_and_grad(&self.theta, &mb, Some(&mut *hook))?;
                 if self.cfg.target_kl > 0.0 && lg.approx_kl > 1.5 * self.cfg.target_kl {
                     early = true;
                     break 'epochs;
@@ -895,7 +934,10 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
     if vy == 0.0 {
         return f64::NAN;
     }
-    let vr = var(&mut returns.iter().zip(values).map(|(&r, &v)| r as f64 - v as f64));
+    let vr = var(&mut returns
+        .iter()
+        .zip(values)
+        .map(|(&r, &v)| r as f64 - v as f64));
     1.0 - vr / vy
 }
 

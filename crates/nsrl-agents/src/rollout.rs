@@ -111,8 +111,10 @@ impl Rollout {
             returns: Vec::with_capacity(idx.len()),
         };
         for &i in idx {
-            mb.obs.extend_from_slice(&self.obs[i * self.obs_dim..(i + 1) * self.obs_dim]);
-            mb.actions.extend_from_slice(&self.actions[i * self.act_dim..(i + 1) * self.act_dim]);
+            mb.obs
+                .extend_from_slice(&self.obs[i * self.obs_dim..(i + 1) * self.obs_dim]);
+            mb.actions
+                .extend_from_slice(&self.actions[i * self.act_dim..(i + 1) * self.act_dim]);
             mb.old_log_probs.push(self.log_probs[i]);
             mb.old_values.push(self.values[i]);
             mb.advantages.push(self.advantages[i]);
@@ -173,7 +175,7 @@ pub fn compute_gae(
     let t_max = n / n_envs;
     let mut adv = vec![0f32; n];
     let mut ret = vec![0f32; n];
-    for e in 0..n_envs {
+    for (e, &last_value) in last_values.iter().enumerate().take(n_envs) {
         let mut next_adv = 0f64;
         for t in (0..t_max).rev() {
             let i = t * n_envs + e;
@@ -182,7 +184,7 @@ pub fn compute_gae(
             } else if truncated[i] {
                 (final_values[i] as f64, 0.0)
             } else if t + 1 == t_max {
-                (last_values[e] as f64, 1.0)
+                (last_value as f64, 1.0)
             } else {
                 (values[i + n_envs] as f64, 1.0)
             };

@@ -88,22 +88,26 @@ impl TrainSpec {
         edit: impl FnOnce(&mut TrainSpec),
     ) -> Result<Self> {
         let table: toml::Table = match file {
-            Some(text) => toml::from_str(text).map_err(|e| AgentError::config("config file", e.message(), "a TOML table with the fields of config.toml"))?,
+            Some(text) => toml::from_str(text)
+                .map_err(|e: toml::de::Error| AgentError::ConfigFile(e.message().to_string()))?,
             None => toml::Table::new(),
         };
         let preset = match (preset, table.get("preset")) {
             (Some(p), _) => p.to_string(),
             (None, Some(toml::Value::String(p))) => p.clone(),
-            (None, Some(other)) => return Err(AgentError::config("preset", other, &PRESETS.join(", "))),
+            (None, Some(other)) => {
+                return Err(AgentError::config("preset", other, &PRESETS.join(", ")))
+            }
             (None, None) => "sb3".to_string(),
         };
         let base = TrainSpec::new("cartpole", &preset)?;
-        let mut merged = toml::Table::try_from(&base).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
+        let mut merged =
+            toml::Table::try_from(&base).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
         merge(&mut merged, table);
         merged.insert("preset".into(), toml::Value::String(preset));
         let mut spec: TrainSpec = toml::Value::Table(merged)
             .try_into()
-            .map_err(|e: toml::de::Error| AgentError::config("config file", e.message(), "the fields of config.toml"))?;
+            .map_err(|e: toml::de::Error| AgentError::ConfigFile(e.message().to_string()))?;
         edit(&mut spec);
         spec.check()?;
         Ok(spec)
@@ -128,7 +132,11 @@ impl TrainSpec {
             ));
         }
         if !(1..=1_000_000).contains(&self.checkpoint_every) {
-            return Err(AgentError::config("checkpoint_every", self.checkpoint_every, "1..=1000000"));
+            return Err(AgentError::config(
+                "checkpoint_every",
+                self.checkpoint_every,
+                "1..=1000000",
+            ));
         }
         self.ppo.check()
     }
@@ -226,23 +234,26 @@ impl Trainer {
     /// Resumes the run in `dir` from its last checkpoint.
     pub fn resume(dir: &Path) -> Result<Self> {
         let cfg_path = dir.join("config.toml");
-        let text = std::fs::read_to_string(&cfg_path).map_err(|_| {
-            AgentError::config("resume", dir.display(), "a run folder (it must hold config.toml from an earlier `nsrl train`)")
+        let text = std::fs::read_to_string(&cfg_path).map_err(|_| AgentError::NotARun {
+            dir: dir.display().to_string(),
+            why: "config.toml is missing (give the folder of an earlier `nsrl train`)".into(),
         })?;
-        let spec: TrainSpec = toml::from_str(&text)
-            .map_err(|e| AgentError::config("config.toml", e.message(), "the fields of config.toml"))?;
+        let spec: TrainSpec = toml::from_str(&text).map_err(|e| {
+            AgentError::ConfigFile(format!("{}: {}", cfg_path.display(), e.message()))
+        })?;
         spec.check()?;
         let ck = dir.join("checkpoint").join("state.safetensors");
         if !ck.exists() {
-            return Err(AgentError::config(
-                "resume",
-                dir.display(),
-                "a run folder with a checkpoint (checkpoint/state.safetensors is missing)",
-            ));
+            return Err(AgentError::NotARun {
+                dir: dir.display().to_string(),
+                why: "checkpoint/state.safetensors is missing".into(),
+            });
         }
         let (ppo, extra, tensors) = Ppo::load(&ck)?;
         if ppo.config() != &spec.ppo {
-            return Err(AgentError::Checkpoint("the checkpoint's config differs from config.toml".into()));
+            return Err(AgentError::Checkpoint(
+                "the checkpoint's config differs from config.toml".into(),
+            ));
         }
         let wall_before = extra.get("wall_s").and_then(|v| v.as_f64()).unwrap_or(0.0);
         let actions = tensors
@@ -370,7 +381,11 @@ impl Trainer {
         self.csv.flush().map_err(|e| AgentError::io(&csv_path, e))?;
         let stats = self.ppo.update(&rollout, &mut NoHook)?;
         self.last = Some(stats);
-        if self.ppo.updates() % self.spec.checkpoint_every == 0 {
+        if self
+            .ppo
+            .updates()
+            .is_multiple_of(self.spec.checkpoint_every)
+        {
             self.checkpoint()?;
         }
         Ok(self.last.as_ref().expect("set above"))
@@ -382,9 +397,16 @@ impl Trainer {
         self.csv.flush().map_err(|e| AgentError::io(&csv_path, e))?;
         let width = self.spec.ppo.n_envs * self.ppo.net().action_kind().stored_dim();
         let extra = serde_json::json!({ "wall_s": self.wall_s() });
-        let t = ("actions".to_string(), vec![self.actions.len() / width, width], self.actions.clone());
-        self.ppo
-            .save(&self.dir.join("checkpoint").join("state.safetensors"), &extra, &[t])
+        let t = (
+            "actions".to_string(),
+            vec![self.actions.len() / width, width],
+            self.actions.clone(),
+        );
+        self.ppo.save(
+            &self.dir.join("checkpoint").join("state.safetensors"),
+            &extra,
+            &[t],
+        )
     }
 
     /// Ends the run: final checkpoint and `summary.json`.
@@ -407,7 +429,8 @@ impl Trainer {
             mean_return_last_20: self.mean_return_last_20(),
             last_update: last,
         };
-        let json = serde_json::to_string_pretty(&s).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(&s).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
         write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
         Ok(s)
     }
@@ -450,7 +473,12 @@ fn replay(ppo: &Ppo, envs: &mut SyncVectorEnv, actions: &[f32]) -> Result<()> {
         obs = envs.step(&acts)?.obs;
     }
     let got: Vec<f32> = obs.concat();
-    if got.len() != want.len() || got.iter().zip(want).any(|(a, b)| a.to_bits() != b.to_bits()) {
+    if got.len() != want.len()
+        || got
+            .iter()
+            .zip(want)
+            .any(|(a, b)| a.to_bits() != b.to_bits())
+    {
         return Err(AgentError::Checkpoint(
             "replaying the logged actions did not reproduce the saved observations (is the environment deterministic?)".into(),
         ));

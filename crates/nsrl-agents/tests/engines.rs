@@ -25,9 +25,21 @@ fn check(env: &str, relu: bool) {
         cfg.net.activation = nsrl_agents::policy::Activation::Relu;
     }
     let mut envs = SyncVectorEnv::make(env, 2, 5).unwrap();
-    let (o, a) = (envs.single_observation_space().clone(), envs.single_action_space().clone());
+    let (o, a) = (
+        envs.single_observation_space().clone(),
+        envs.single_action_space().clone(),
+    );
     let mut cand = Ppo::new(cfg.clone(), &o, &a, 5).unwrap();
-    let fused = Ppo::new(PpoConfig { grad_engine: GradEngine::Fused, ..cfg }, &o, &a, 5).unwrap();
+    let fused = Ppo::new(
+        PpoConfig {
+            grad_engine: GradEngine::Fused,
+            ..cfg
+        },
+        &o,
+        &a,
+        5,
+    )
+    .unwrap();
     assert_eq!(cand.params(), fused.params());
     let r = cand.collect(&mut envs).unwrap();
     cand.update(&r, &mut NoHook).unwrap();
@@ -50,10 +62,16 @@ fn check(env: &str, relu: bool) {
         }
         let scale = gc.grad.iter().fold(0f32, |m, v| m.max(v.abs()));
         for (i, (x, y)) in gc.grad.iter().zip(&gf.grad).enumerate() {
-            assert!((x - y).abs() <= 1e-4 * scale, "{env}: grad[{i}] candle {x} vs fused {y} (scale {scale})");
+            assert!(
+                (x - y).abs() <= 1e-4 * scale,
+                "{env}: grad[{i}] candle {x} vs fused {y} (scale {scale})"
+            );
         }
     }
-    assert!(clipped_seen, "{env}: the check should cover clipped samples");
+    assert!(
+        clipped_seen,
+        "{env}: the check should cover clipped samples"
+    );
 }
 
 #[test]

@@ -84,6 +84,16 @@ fn gae_of_two_envs_keeps_them_apart() {
     let rewards = [1.0, 10.0, 2.0, 20.0, 3.0, 30.0];
     let zeros = [0.0f32; 6];
     let f = [false; 6];
-    let (adv, _) = nsrl_agents::rollout::compute_gae(&rewards, &zeros, &f, &f, &zeros, &[0.0, 0.0], 2, 1.0, 1.0);
+    let (adv, _) = nsrl_agents::rollout::compute_gae(
+        &rewards,
+        &zeros,
+        &f,
+        &f,
+        &zeros,
+        &[0.0, 0.0],
+        2,
+        1.0,
+        1.0,
+    );
     assert_eq!(adv, vec![6.0, 60.0, 5.0, 50.0, 3.0, 30.0]);
 }

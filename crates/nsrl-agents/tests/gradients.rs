@@ -13,7 +13,10 @@ use nsrl_envs::{SyncVectorEnv, VectorEnv};
 fn setup(cfg: PpoConfig) -> (Ppo, Rollout) {
     nsrl_agents::single_threaded();
     let mut envs = SyncVectorEnv::make("cartpole", cfg.n_envs, 3).unwrap();
-    let (o, a) = (envs.single_observation_space().clone(), envs.single_action_space().clone());
+    let (o, a) = (
+        envs.single_observation_space().clone(),
+        envs.single_action_space().clone(),
+    );
     let mut ppo = Ppo::new(cfg, &o, &a, 3).unwrap();
     let r = ppo.collect(&mut envs).unwrap();
     (ppo, r)
@@ -38,7 +41,8 @@ struct Recorder {
 impl UpdateHook for Recorder {
     fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> Result<()> {
         self.grads.push(ctx.grad.to_vec());
-        self.with_own_params.push(ctx.loss_grad_with(ctx.params)?.grad);
+        self.with_own_params
+            .push(ctx.loss_grad_with(ctx.params)?.grad);
         let copy = ctx.grad.to_vec();
         ctx.grad.copy_from_slice(&copy);
         Ok(())
@@ -53,7 +57,11 @@ fn round_trip_is_exact_and_matches_loss_grad() {
     a.update(&r, &mut rec).unwrap();
     b.update(&r, &mut NoHook).unwrap();
     // Bit-identical parameters after the update.
-    assert!(a.params().iter().zip(b.params()).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(a
+        .params()
+        .iter()
+        .zip(b.params())
+        .all(|(x, y)| x.to_bits() == y.to_bits()));
     assert_eq!(rec.grads.len(), 2 * 256 / 64);
     assert_eq!(rec.grads[0].len(), a.layout().len());
     // loss_grad_with(current params) reproduces the gradient the hook got.
@@ -96,8 +104,13 @@ fn projected_gradient_drives_the_step() {
     let before = ppo.snapshot();
     let n = before.len();
 
-    let dir: Vec<f32> = (0..n).map(|i| if i % 3 == 0 { 1.0 } else { -0.5 }).collect();
-    let mut hook = Project { dir: dir.clone(), projected: Vec::new() };
+    let dir: Vec<f32> = (0..n)
+        .map(|i| if i % 3 == 0 { 1.0 } else { -0.5 })
+        .collect();
+    let mut hook = Project {
+        dir: dir.clone(),
+        projected: Vec::new(),
+    };
     ppo.update(&r, &mut hook).unwrap();
     let g = &hook.projected[0];
     assert!(dot(g, &dir).abs() < 1e-3 * nsrl_agents::layout::l2(g) * nsrl_agents::layout::l2(&dir));
@@ -105,7 +118,11 @@ fn projected_gradient_drives_the_step() {
     let eps = 1e-5f32;
     for i in 0..n {
         let want = before[i] - lr * g[i] / (g[i].abs() + eps);
-        assert!((ppo.params()[i] - want).abs() < 1e-6, "param {i}: {} vs {want}", ppo.params()[i]);
+        assert!(
+            (ppo.params()[i] - want).abs() < 1e-6,
+            "param {i}: {} vs {want}",
+            ppo.params()[i]
+        );
     }
 }
 
@@ -183,6 +200,10 @@ fn gradient_matches_finite_differences() {
         p[i] -= 2.0 * h;
         let down = ppo.loss_grad_with(&p, &mb).unwrap().loss;
         let fd = ((up - down) / (2.0 * h as f64)) as f32;
-        assert!((fd - g[i]).abs() < 0.02 * scale, "param {i}: fd {fd} vs autodiff {}", g[i]);
+        assert!(
+            (fd - g[i]).abs() < 0.02 * scale,
+            "param {i}: fd {fd} vs autodiff {}",
+            g[i]
+        );
     }
 }

@@ -8,7 +8,10 @@ use nsrl_envs::{SyncVectorEnv, VectorEnv};
 fn train(seed: u64, steps: u64) -> (f64, Vec<f64>) {
     let cfg = PpoConfig::sb3();
     let mut envs = SyncVectorEnv::make("cartpole", cfg.n_envs, seed).unwrap();
-    let (o, a) = (envs.single_observation_space().clone(), envs.single_action_space().clone());
+    let (o, a) = (
+        envs.single_observation_space().clone(),
+        envs.single_action_space().clone(),
+    );
     let mut ppo = Ppo::new(cfg, &o, &a, seed).unwrap();
     let mut rets = Vec::new();
     let t0 = std::time::Instant::now();
@@ -19,7 +22,11 @@ fn train(seed: u64, steps: u64) -> (f64, Vec<f64>) {
     }
     let last: Vec<f64> = rets.iter().rev().take(20).cloned().collect();
     let mean = last.iter().sum::<f64>() / last.len() as f64;
-    eprintln!("seed {seed}: mean last 20 = {mean:.1}, {} episodes, {:.1} s", rets.len(), t0.elapsed().as_secs_f64());
+    eprintln!(
+        "seed {seed}: mean last 20 = {mean:.1}, {} episodes, {:.1} s",
+        rets.len(),
+        t0.elapsed().as_secs_f64()
+    );
     (mean, rets)
 }
 
@@ -27,6 +34,13 @@ fn train(seed: u64, steps: u64) -> (f64, Vec<f64>) {
 fn sb3_preset_solves_cartpole_within_100k_steps() {
     nsrl_agents::single_threaded();
     let seeds = [0u64, 1];
-    let solved = seeds.iter().filter(|&&s| train(s, 100_000).0 >= 475.0).count();
-    assert_eq!(solved, seeds.len(), "every seed of {seeds:?} must reach a mean last-20 return >= 475");
+    let solved = seeds
+        .iter()
+        .filter(|&&s| train(s, 100_000).0 >= 475.0)
+        .count();
+    assert_eq!(
+        solved,
+        seeds.len(),
+        "every seed of {seeds:?} must reach a mean last-20 return >= 475"
+    );
 }

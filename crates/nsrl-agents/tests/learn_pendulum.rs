@@ -29,7 +29,10 @@ fn gaussian_ppo_improves_on_pendulum() {
             ..PpoConfig::sb3()
         };
         let mut envs = SyncVectorEnv::make("pendulum", cfg.n_envs, seed).unwrap();
-        let (o, a) = (envs.single_observation_space().clone(), envs.single_action_space().clone());
+        let (o, a) = (
+            envs.single_observation_space().clone(),
+            envs.single_action_space().clone(),
+        );
         let mut ppo = Ppo::new(cfg, &o, &a, seed).unwrap();
         let mut rets = Vec::new();
         while ppo.env_steps() < 60_000 {
@@ -39,7 +42,13 @@ fn gaussian_ppo_improves_on_pendulum() {
         }
         let (first, last) = (mean(&rets[..20]), mean(&rets[rets.len() - 20..]));
         eprintln!("seed {seed}: first 20 {first:.1}, last 20 {last:.1}");
-        assert!(first < -900.0, "seed {seed}: the start should be near random (≈ −1200), got {first}");
-        assert!(last > -700.0, "seed {seed}: mean of the last 20 episodes {last} <= −700");
+        assert!(
+            first < -900.0,
+            "seed {seed}: the start should be near random (≈ −1200), got {first}"
+        );
+        assert!(
+            last > -700.0,
+            "seed {seed}: mean of the last 20 episodes {last} <= −700"
+        );
     }
 }

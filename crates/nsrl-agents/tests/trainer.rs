@@ -2,7 +2,7 @@
 //! `episodes.csv`; a run checkpointed, dropped and resumed writes the same
 //! file as one that was not interrupted; bad specs are rejected by name.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use nsrl_agents::trainer::{TrainSpec, Trainer};
 
@@ -20,7 +20,7 @@ fn spec(steps: u64) -> TrainSpec {
     s
 }
 
-fn run(dir: &PathBuf, steps: u64) -> String {
+fn run(dir: &Path, steps: u64) -> String {
     let mut t = Trainer::create(spec(steps), dir).unwrap();
     while !t.done() {
         t.step().unwrap();
@@ -52,11 +52,20 @@ fn same_seed_same_episodes_and_resume_is_bit_identical() {
         t.step().unwrap();
     }
     let s = t.finish().unwrap();
-    assert_eq!(std::fs::read_to_string(c.join("episodes.csv")).unwrap(), csv_a);
+    assert_eq!(
+        std::fs::read_to_string(c.join("episodes.csv")).unwrap(),
+        csv_a
+    );
     assert_eq!(s.env_steps, steps);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(c.join("summary.json")).unwrap()).unwrap();
-    for k in ["env_steps", "episodes", "wall_s", "steps_per_s", "mean_return_last_20"] {
+    for k in [
+        "env_steps",
+        "episodes",
+        "wall_s",
+        "steps_per_s",
+        "mean_return_last_20",
+    ] {
         assert!(summary.get(k).is_some(), "summary.json lacks {k}");
     }
     // Resuming a finished run changes nothing.
@@ -72,13 +81,28 @@ fn bad_specs_name_the_field() {
     let e = TrainSpec::resolve(None, Some("[ppo]\nlerning_rate = 0.1\n"), |_| {}).unwrap_err();
     assert!(e.to_string().contains("lerning_rate"), "{e}");
     let e = TrainSpec::resolve(None, Some("[ppo]\nlearning_rate = 5.0\n"), |_| {}).unwrap_err();
-    assert!(e.to_string().contains("ppo.learning_rate") && e.to_string().contains("(0, 1]"), "{e}");
+    assert!(
+        e.to_string().contains("ppo.learning_rate") && e.to_string().contains("(0, 1]"),
+        "{e}"
+    );
     let e = TrainSpec::resolve(Some("sb4"), None, |_| {}).unwrap_err();
     assert!(e.to_string().contains("sb3, cleanrl, thesis"), "{e}");
     let e = TrainSpec::resolve(None, None, |s| s.algo = "dqn".into()).unwrap_err();
     assert!(e.to_string().contains("ppo"), "{e}");
-    let ok = TrainSpec::resolve(None, Some("preset = \"thesis\"\nseed = 4\n[ppo.net]\nhidden_sizes = [32]\n"), |_| {}).unwrap();
-    assert_eq!((ok.seed, ok.ppo.learning_rate, ok.ppo.net.hidden_sizes.clone()), (4, 1e-3, vec![32]));
+    let ok = TrainSpec::resolve(
+        None,
+        Some("preset = \"thesis\"\nseed = 4\n[ppo.net]\nhidden_sizes = [32]\n"),
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(
+        (
+            ok.seed,
+            ok.ppo.learning_rate,
+            ok.ppo.net.hidden_sizes.clone()
+        ),
+        (4, 1e-3, vec![32])
+    );
     // The resolved config.toml parses back to the same spec.
     let back = TrainSpec::resolve(None, Some(&ok.to_toml()), |_| {}).unwrap();
     assert_eq!(back, ok);

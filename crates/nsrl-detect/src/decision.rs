@@ -106,20 +106,25 @@ pub fn run_rows(det: &mut dyn Detector, rows: &[Vec<f64>]) -> Result<Vec<Alarm>>
                 "rows have {width} columns; detector `{}` expects {}{}",
                 det.id(),
                 w + extra,
-                if extra == 1 { " (episode column included)" } else { "" }
+                if extra == 1 {
+                    " (episode column included)"
+                } else {
+                    ""
+                }
             )));
         }
     }
     for (i, r) in rows.iter().enumerate() {
         if r.len() != width {
             return Err(DetectError::Input(format!(
-                "row {i} has {} columns, row 0 has {width}",
+                "row t={i} has {} columns, row t=0 has {width}",
                 r.len()
             )));
         }
         if let Some(j) = r.iter().position(|v| !v.is_finite()) {
             return Err(DetectError::Input(format!(
-                "row {i} column {j} is not a finite number"
+                "row t={i}, column {}: not a finite number",
+                j + 1
             )));
         }
     }
@@ -142,7 +147,7 @@ pub fn run_rows(det: &mut dyn Detector, rows: &[Vec<f64>]) -> Result<Vec<Alarm>>
                 let e = rows[i][0];
                 if e.fract() != 0.0 {
                     return Err(DetectError::Input(format!(
-                        "row {i} column 0: episode index {e} is not an integer"
+                        "row t={i}, column 1: episode index {e} is not an integer"
                     )));
                 }
                 Ok(e as i64)
@@ -154,7 +159,8 @@ pub fn run_rows(det: &mut dyn Detector, rows: &[Vec<f64>]) -> Result<Vec<Alarm>>
                 while end < rows.len() && label(end)? == ep {
                     end += 1;
                 }
-                let block: Vec<Vec<f64>> = rows[start..end].iter().map(|r| r[1..].to_vec()).collect();
+                let block: Vec<Vec<f64>> =
+                    rows[start..end].iter().map(|r| r[1..].to_vec()).collect();
                 let d = det.update_rows(&block)?;
                 if d.changed {
                     alarms.push(Alarm {

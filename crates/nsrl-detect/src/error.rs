@@ -41,7 +41,11 @@ pub enum DetectError {
 pub type Result<T> = std::result::Result<T, DetectError>;
 
 /// Builds a [`DetectError::Config`].
-pub(crate) fn bad(field: &'static str, value: impl std::fmt::Display, allowed: &'static str) -> DetectError {
+pub(crate) fn bad(
+    field: &'static str,
+    value: impl std::fmt::Display,
+    allowed: &'static str,
+) -> DetectError {
     DetectError::Config {
         field,
         value: value.to_string(),

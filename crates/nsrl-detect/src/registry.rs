@@ -12,9 +12,10 @@
 
 use crate::decision::{Detector, Structure};
 use crate::detectors::{
-    adwin::AdwinConfig, behaviour_w1::BehaviourW1Config, bocpd::BocpdConfig, crl_unsup::CrlUnsupConfig,
-    cusum::CusumConfig, dynamics_residual::DynamicsResidualConfig, mmd::EpisodicMmdConfig, odcp::OdcpConfig,
-    page_hinkley::PageHinkleyConfig, perm_kl::PermKlConfig, policy_distance::PolicyDistanceConfig,
+    adwin::AdwinConfig, behaviour_w1::BehaviourW1Config, bocpd::BocpdConfig,
+    crl_unsup::CrlUnsupConfig, cusum::CusumConfig, dynamics_residual::DynamicsResidualConfig,
+    mmd::EpisodicMmdConfig, odcp::OdcpConfig, page_hinkley::PageHinkleyConfig,
+    perm_kl::PermKlConfig, policy_distance::PolicyDistanceConfig,
     surprise_welch::SurpriseWelchConfig, wmmd::WmmdConfig,
 };
 use crate::error::{DetectError, Result};
@@ -154,7 +155,9 @@ pub fn parse_options(pairs: &[String]) -> Result<Map<String, Value>> {
     let mut m = Map::new();
     for p in pairs {
         let Some((k, v)) = p.split_once('=') else {
-            return Err(DetectError::Input(format!("option `{p}` is not of the form key=value")));
+            return Err(DetectError::Input(format!(
+                "option `{p}` is not of the form key=value"
+            )));
         };
         let (k, v) = (k.trim(), v.trim());
         if k.is_empty() {
@@ -171,7 +174,9 @@ pub fn parse_options(pairs: &[String]) -> Result<Map<String, Value>> {
         } else if let Ok(f) = v.parse::<f64>() {
             serde_json::Number::from_f64(f)
                 .map(Value::Number)
-                .ok_or_else(|| DetectError::Input(format!("option `{k}`: {v} is not a finite number")))?
+                .ok_or_else(|| {
+                    DetectError::Input(format!("option `{k}`: {v} is not a finite number"))
+                })?
         } else {
             Value::String(v.to_string())
         };
@@ -190,7 +195,11 @@ fn config<C: serde::de::DeserializeOwned>(id: &str, options: &Map<String, Value>
 /// Builds detector `id` with `options` (missing ones take their defaults)
 /// and `seed`. Unknown ids, unknown options, wrong types and out-of-range
 /// values are errors naming the allowed ones.
-pub fn build_detector(id: &str, options: &Map<String, Value>, seed: u64) -> Result<Box<dyn Detector>> {
+pub fn build_detector(
+    id: &str,
+    options: &Map<String, Value>,
+    seed: u64,
+) -> Result<Box<dyn Detector>> {
     let wrap = |e: DetectError| match e {
         DetectError::Config { .. } => DetectError::Option {
             id: id.to_string(),
@@ -199,21 +208,71 @@ pub fn build_detector(id: &str, options: &Map<String, Value>, seed: u64) -> Resu
         other => other,
     };
     let d: Box<dyn Detector> = match id {
-        "policy-distance" => Box::new(config::<PolicyDistanceConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "mmd" => Box::new(config::<EpisodicMmdConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "behaviour-w1" => Box::new(config::<BehaviourW1Config>(id, options)?.build(seed).map_err(wrap)?),
-        "surprise-welch" => Box::new(config::<SurpriseWelchConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "bocpd" => Box::new(config::<BocpdConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "crl-unsup" => Box::new(config::<CrlUnsupConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "odcp" => Box::new(config::<OdcpConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "wmmd" => Box::new(config::<WmmdConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "perm-kl" => Box::new(config::<PermKlConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "cusum" => Box::new(config::<CusumConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "page-hinkley" => Box::new(config::<PageHinkleyConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "adwin" => Box::new(config::<AdwinConfig>(id, options)?.build(seed).map_err(wrap)?),
-        "dynamics-residual" => {
-            Box::new(config::<DynamicsResidualConfig>(id, options)?.build(seed).map_err(wrap)?)
-        }
+        "policy-distance" => Box::new(
+            config::<PolicyDistanceConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "mmd" => Box::new(
+            config::<EpisodicMmdConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "behaviour-w1" => Box::new(
+            config::<BehaviourW1Config>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "surprise-welch" => Box::new(
+            config::<SurpriseWelchConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "bocpd" => Box::new(
+            config::<BocpdConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "crl-unsup" => Box::new(
+            config::<CrlUnsupConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "odcp" => Box::new(
+            config::<OdcpConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "wmmd" => Box::new(
+            config::<WmmdConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "perm-kl" => Box::new(
+            config::<PermKlConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "cusum" => Box::new(
+            config::<CusumConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "page-hinkley" => Box::new(
+            config::<PageHinkleyConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "adwin" => Box::new(
+            config::<AdwinConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "dynamics-residual" => Box::new(
+            config::<DynamicsResidualConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
         _ => {
             return Err(DetectError::UnknownDetector {
                 id: id.to_string(),
@@ -240,8 +299,13 @@ mod tests {
 
     #[test]
     fn bad_options_name_the_cause() {
-        let e = build_detector("nope", &Map::new(), 0).unwrap_err().to_string();
-        assert!(e.contains("unknown detector `nope`") && e.contains("dynamics-residual"), "{e}");
+        let e = build_detector("nope", &Map::new(), 0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unknown detector `nope`") && e.contains("dynamics-residual"),
+            "{e}"
+        );
         let e = build_detector("cusum", &parse_options(&["h=-1".into()]).unwrap(), 0)
             .unwrap_err()
             .to_string();

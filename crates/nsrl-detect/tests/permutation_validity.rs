@@ -56,7 +56,10 @@ fn p_values_are_reproducible_per_seed() {
     assert_eq!(a, b);
     let c = mmd_test(&x, &y, Bandwidth::Median, 199, 43, None).unwrap();
     assert_eq!(a.test.statistic, c.test.statistic);
-    assert_ne!(a.test.p_value, c.test.p_value, "another seed draws other permutations");
+    assert_ne!(
+        a.test.p_value, c.test.p_value,
+        "another seed draws other permutations"
+    );
     let w1 = wasserstein_test(&x, &y, 1, 199, 42, None).unwrap();
     assert_eq!(w1, wasserstein_test(&x, &y, 1, 199, 42, None).unwrap());
 }
@@ -70,13 +73,30 @@ fn iid_null_rejects_about_five_percent() {
         let x = normal_rows(20, 2, &mut r);
         let y = normal_rows(20, 2, &mut r);
         let seed = 1000 + i as u64;
-        if mmd_test(&x, &y, Bandwidth::Median, 99, seed, None).unwrap().test.p_value.unwrap() <= 0.05 {
+        if mmd_test(&x, &y, Bandwidth::Median, 99, seed, None)
+            .unwrap()
+            .test
+            .p_value
+            .unwrap()
+            <= 0.05
+        {
             mmd += 1;
         }
-        if wasserstein_test(&x, &y, 1, 99, seed, None).unwrap().p_value.unwrap() <= 0.05 {
+        if wasserstein_test(&x, &y, 1, 99, seed, None)
+            .unwrap()
+            .p_value
+            .unwrap()
+            <= 0.05
+        {
             w1 += 1;
         }
-        if i < 200 && knn_kl_test(&x, &y, 1, 99, seed, None).unwrap().p_value.unwrap() <= 0.05 {
+        if i < 200
+            && knn_kl_test(&x, &y, 1, 99, seed, None)
+                .unwrap()
+                .p_value
+                .unwrap()
+                <= 0.05
+        {
             kl += 1;
         }
     }
@@ -96,14 +116,28 @@ fn grouped_permutation_is_valid_on_autocorrelated_episodes() {
         let (y, gy) = ar_episodes(5, 20, &mut r);
         let g = Groups { a: &gx, b: &gy };
         let seed = 5000 + i as u64;
-        let pg = mmd_test(&x, &y, Bandwidth::Median, 99, seed, Some(g)).unwrap().test.p_value.unwrap();
-        let ps = mmd_test(&x, &y, Bandwidth::Median, 99, seed, None).unwrap().test.p_value.unwrap();
+        let pg = mmd_test(&x, &y, Bandwidth::Median, 99, seed, Some(g))
+            .unwrap()
+            .test
+            .p_value
+            .unwrap();
+        let ps = mmd_test(&x, &y, Bandwidth::Median, 99, seed, None)
+            .unwrap()
+            .test
+            .p_value
+            .unwrap();
         grouped += usize::from(pg <= 0.05);
         single += usize::from(ps <= 0.05);
     }
     // Binomial(300, 0.05): mean 15, sd 3.8 -> [4, 27].
-    assert!((4..=27).contains(&grouped), "grouped rejected {grouped}/300");
+    assert!(
+        (4..=27).contains(&grouped),
+        "grouped rejected {grouped}/300"
+    );
     // Permuting single states treats dependent states as exchangeable: far
     // above the nominal 5 % (the CartPole prototype saw 58 %).
-    assert!(single > 90, "single-state permutation rejected only {single}/300");
+    assert!(
+        single > 90,
+        "single-state permutation rejected only {single}/300"
+    );
 }

@@ -14,7 +14,11 @@ use nsrl_detect::stats::{
 use serde_json::Value;
 
 fn data() -> Value {
-    let s = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/reference.json")).unwrap();
+    let s = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/reference.json"
+    ))
+    .unwrap();
     serde_json::from_str(&s).unwrap()
 }
 
@@ -22,12 +26,22 @@ fn rows(v: &Value) -> Vec<Vec<f64>> {
     v.as_array()
         .unwrap()
         .iter()
-        .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
         .collect()
 }
 
 fn vec1(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn close(a: f64, b: f64, rel: f64) -> bool {
@@ -38,8 +52,16 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 fn welch_matches_scipy_ttest_ind() {
     for c in data()["welch"].as_array().unwrap() {
         let r = welch(&vec1(&c["a"]), &vec1(&c["b"])).unwrap();
-        let (t, df, p) = (c["statistic"].as_f64().unwrap(), c["df"].as_f64().unwrap(), c["p_value"].as_f64().unwrap());
-        assert!(close(r.statistic, t, 1e-12), "t {} vs scipy {t}", r.statistic);
+        let (t, df, p) = (
+            c["statistic"].as_f64().unwrap(),
+            c["df"].as_f64().unwrap(),
+            c["p_value"].as_f64().unwrap(),
+        );
+        assert!(
+            close(r.statistic, t, 1e-12),
+            "t {} vs scipy {t}",
+            r.statistic
+        );
         assert!(close(r.df, df, 1e-12), "df {} vs scipy {df}", r.df);
         // p goes through the regularised incomplete beta of statrs vs SciPy's
         // cephes: agreement to 1e-9 relative.
@@ -60,7 +82,10 @@ fn mmd2_and_median_heuristic_match_numpy() {
         }
         let m = mmd2_unbiased(&x, &y, sigma);
         let want = c["mmd2"].as_f64().unwrap();
-        assert!((m - want).abs() <= 1e-9 * want.abs().max(1e-3), "mmd2 {m} vs numpy {want}");
+        assert!(
+            (m - want).abs() <= 1e-9 * want.abs().max(1e-3),
+            "mmd2 {m} vs numpy {want}"
+        );
     }
 }
 
@@ -90,8 +115,18 @@ fn wasserstein_matches_pot_emd2() {
         let (w1, w2) = (c["w1"].as_f64().unwrap(), c["w2"].as_f64().unwrap());
         let a1 = wasserstein(&x, &y, 1).unwrap();
         let a2 = wasserstein(&x, &y, 2).unwrap();
-        assert!(close(a1, w1, 1e-9), "{}x{}: W1 {a1} vs POT {w1}", x.len(), y.len());
-        assert!(close(a2, w2, 1e-9), "{}x{}: W2 {a2} vs POT {w2}", x.len(), y.len());
+        assert!(
+            close(a1, w1, 1e-9),
+            "{}x{}: W1 {a1} vs POT {w1}",
+            x.len(),
+            y.len()
+        );
+        assert!(
+            close(a2, w2, 1e-9),
+            "{}x{}: W2 {a2} vs POT {w2}",
+            x.len(),
+            y.len()
+        );
         // Symmetric in its arguments.
         assert!(close(wasserstein(&y, &x, 1).unwrap(), w1, 1e-9));
     }
@@ -110,7 +145,8 @@ fn knn_kl_matches_ckdtree() {
 #[test]
 fn dirichlet_statistic_matches_scipy_mle() {
     for c in data()["dirichlet"].as_array().unwrap() {
-        let (z, split) = dirichlet_change(&rows(&c["x"]), c["min_seg"].as_u64().unwrap() as usize).unwrap();
+        let (z, split) =
+            dirichlet_change(&rows(&c["x"]), c["min_seg"].as_u64().unwrap() as usize).unwrap();
         let want = c["statistic"].as_f64().unwrap();
         // Iterative MLEs on both sides (L-BFGS-B to gtol 1e-13 vs Newton to
         // 1e-13): agreement to 1e-7 relative.
@@ -138,9 +174,16 @@ fn bocpd_matches_numpy_recursion() {
         let got = b.run_length_posterior();
         assert_eq!(got.len(), want.len());
         for (g, w) in got.iter().zip(&want) {
-            assert!((g - w).abs() <= 1e-9 * w.abs().max(1e-12), "t {t}: {g} vs {w}");
+            assert!(
+                (g - w).abs() <= 1e-9 * w.abs().max(1e-12),
+                "t {t}: {g} vs {w}"
+            );
         }
-        assert_eq!(b.map_run_length() as u64, c["map"][t].as_u64().unwrap(), "MAP at t {t}");
+        assert_eq!(
+            b.map_run_length() as u64,
+            c["map"][t].as_u64().unwrap(),
+            "MAP at t {t}"
+        );
         let (m, v) = b.predictive_moments();
         for j in 0..2 {
             assert!(close(m[j], c["pred_mean"][t][j].as_f64().unwrap(), 1e-9));

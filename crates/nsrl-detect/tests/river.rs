@@ -11,17 +11,32 @@ use nsrl_detect::detectors::{adwin::AdwinConfig, page_hinkley::PageHinkleyConfig
 use serde_json::Value;
 
 fn streams() -> Vec<(String, Vec<f64>, Vec<u64>, Vec<u64>)> {
-    let s = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/river_streams.json")).unwrap();
+    let s = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/river_streams.json"
+    ))
+    .unwrap();
     let v: Value = serde_json::from_str(&s).unwrap();
     v["streams"]
         .as_array()
         .unwrap()
         .iter()
         .map(|s| {
-            let ints = |k: &str| s[k].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).collect();
+            let ints = |k: &str| {
+                s[k].as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_u64().unwrap())
+                    .collect()
+            };
             (
                 s["name"].as_str().unwrap().to_string(),
-                s["x"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect(),
+                s["x"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect(),
                 {
                     let a: Vec<u64> = ints("page_hinkley");
                     assert_eq!(a, ints("page_hinkley_river_0_21_0"));

@@ -24,7 +24,11 @@ fn draw(kind: &str, after: bool, r: &mut ChaCha8Rng) -> f64 {
         "mean" => z + 2.0,
         "variance" => 3.0 * z,
         "shape" => {
-            let sign = if Distribution::<f64>::sample(&StandardNormal, r) > 0.0 { 0.95 } else { -0.95 };
+            let sign = if Distribution::<f64>::sample(&StandardNormal, r) > 0.0 {
+                0.95
+            } else {
+                -0.95
+            };
             sign + 0.3122 * z
         }
         _ => z,
@@ -34,7 +38,9 @@ fn draw(kind: &str, after: bool, r: &mut ChaCha8Rng) -> f64 {
 /// 600 rows of dimension `dim`, change at 300.
 fn row_stream(kind: &str, dim: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
-    (0..600).map(|t| (0..dim).map(|_| draw(kind, t >= 300, &mut r)).collect()).collect()
+    (0..600)
+        .map(|t| (0..dim).map(|_| draw(kind, t >= 300, &mut r)).collect())
+        .collect()
 }
 
 /// 60 episodes × `len` rows `episode, x…` of dimension `dim`, change at
@@ -62,9 +68,17 @@ fn dynamics_stream(kind: &str, seed: u64) -> Vec<Vec<f64>> {
         let after = ep >= 30;
         let mut s = [0.0f64, 0.0];
         for _ in 0..100 {
-            let a = if Distribution::<f64>::sample(&StandardNormal, &mut r) > 0.0 { 1.0 } else { -1.0 };
+            let a = if Distribution::<f64>::sample(&StandardNormal, &mut r) > 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
             let b = if after && kind == "mean" { -0.2 } else { 0.2 };
-            let sigma = if after && kind == "variance" { 0.2 } else { 0.05 };
+            let sigma = if after && kind == "variance" {
+                0.2
+            } else {
+                0.05
+            };
             let e0: f64 = StandardNormal.sample(&mut r);
             let e1: f64 = StandardNormal.sample(&mut r);
             let mut n0 = 0.9 * s[0] + 0.1 * s[1] + b * a + sigma * e0;
@@ -90,7 +104,10 @@ fn alarms(id: &str, opts: &[&str], rows: &[Vec<f64>]) -> Vec<usize> {
 }
 
 fn table(id: &str, make: impl Fn(&str) -> Vec<Vec<f64>>) -> Vec<(&'static str, Vec<usize>)> {
-    KINDS.iter().map(|k| (*k, alarms(id, &[], &make(k)))).collect()
+    KINDS
+        .iter()
+        .map(|k| (*k, alarms(id, &[], &make(k))))
+        .collect()
 }
 
 type Table = Vec<(&'static str, Vec<usize>)>;
@@ -106,10 +123,17 @@ fn expect(got: Table, want: &[(&str, &[usize])]) {
 
 #[test]
 fn cusum_on_standard_streams() {
-    // 2σ mean shift: z − k ≈ 1.5 per step reaches h = 8 in ~6 steps.
+    // 2σ mean shift: z − k ≈ 1.5 per step reaches h = 8 in ~6 steps
+    // (10 here: the self-starting reference absorbs part of the shift). On
+    // ten more stationary N(0, 1) streams of 2 000 values: 2 false alarms.
     expect(
         table("cusum", |k| row_stream(k, 1, 1)),
-        &[("stationary", &[]), ("mean", &[308]), ("variance", &[307]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[310]),
+            ("variance", &[304]),
+            ("shape", &[]),
+        ],
     );
 }
 
@@ -133,7 +157,12 @@ fn adwin_on_standard_streams() {
     // Checks every 32 steps (clock), Hoeffding-type bound: slow but quiet.
     expect(
         table("adwin", |k| row_stream(k, 1, 1)),
-        &[("stationary", &[]), ("mean", &[383]), ("variance", &[]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[383]),
+            ("variance", &[]),
+            ("shape", &[]),
+        ],
     );
 }
 
@@ -143,7 +172,12 @@ fn crl_unsup_on_standard_streams() {
     // variance shift brings short dips below −1.5.
     expect(
         table("crl-unsup", |k| row_stream(k, 1, 1)),
-        &[("stationary", &[]), ("mean", &[]), ("variance", &[307, 393, 473, 525, 575]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[]),
+            ("variance", &[307, 393, 473, 525, 575]),
+            ("shape", &[]),
+        ],
     );
 }
 
@@ -159,7 +193,10 @@ fn policy_distance_on_standard_streams() {
             ("mean", &[323, 379]),
             (
                 "variance",
-                &[301, 304, 307, 309, 313, 320, 323, 327, 330, 335, 348, 361, 368, 371, 379, 392, 412],
+                &[
+                    301, 304, 307, 309, 313, 320, 323, 327, 330, 335, 348, 361, 368, 371, 379, 392,
+                    412,
+                ],
             ),
             ("shape", &[]),
         ],
@@ -170,11 +207,21 @@ fn policy_distance_on_standard_streams() {
 fn bocpd_on_standard_streams() {
     expect(
         table("bocpd", |k| row_stream(k, 1, 1)),
-        &[("stationary", &[]), ("mean", &[311]), ("variance", &[304]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[311]),
+            ("variance", &[304]),
+            ("shape", &[]),
+        ],
     );
     expect(
         table("bocpd", |k| row_stream(k, 2, 2)),
-        &[("stationary", &[]), ("mean", &[304]), ("variance", &[302]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[304]),
+            ("variance", &[302]),
+            ("shape", &[]),
+        ],
     );
 }
 
@@ -184,16 +231,31 @@ fn windowed_two_sample_detectors_on_standard_streams() {
     // recent window is at 349; WMMD's recency weights see it at 324.
     expect(
         table("wmmd", |k| row_stream(k, 2, 2)),
-        &[("stationary", &[]), ("mean", &[324]), ("variance", &[324]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[324]),
+            ("variance", &[324]),
+            ("shape", &[]),
+        ],
     );
     // k-NN KL also sees the bimodal shape shift.
     expect(
         table("perm-kl", |k| row_stream(k, 2, 2)),
-        &[("stationary", &[]), ("mean", &[349]), ("variance", &[349]), ("shape", &[349])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[349]),
+            ("variance", &[349]),
+            ("shape", &[349]),
+        ],
     );
     expect(
         table("odcp", |k| row_stream(k, 2, 2)),
-        &[("stationary", &[]), ("mean", &[308]), ("variance", &[308]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[308]),
+            ("variance", &[308]),
+            ("shape", &[]),
+        ],
     );
 }
 
@@ -204,7 +266,12 @@ fn thesis_p_value_detectors_on_standard_streams() {
     // sees the mean shift at episode 30–31.
     expect(
         table("mmd", |k| episode_stream(k, 2, 20, 3)),
-        &[("stationary", &[16, 50]), ("mean", &[16, 31, 50]), ("variance", &[16, 30, 50]), ("shape", &[16, 51])],
+        &[
+            ("stationary", &[16, 50]),
+            ("mean", &[16, 31, 50]),
+            ("variance", &[16, 30, 50]),
+            ("shape", &[16, 51]),
+        ],
     );
     expect(
         table("behaviour-w1", |k| episode_stream(k, 3, 16, 3)),
@@ -231,19 +298,38 @@ fn dynamics_residual_on_dynamics_streams() {
     let run = |rule: &str| -> Table {
         KINDS
             .iter()
-            .map(|k| (*k, alarms("dynamics-residual", &["state_dim=2", rule], &dynamics_stream(k, 4))))
+            .map(|k| {
+                (
+                    *k,
+                    alarms(
+                        "dynamics-residual",
+                        &["state_dim=2", rule],
+                        &dynamics_stream(k, 4),
+                    ),
+                )
+            })
             .collect()
     };
     // The F-test rule catches every change at its first episode (30) and
     // stays quiet on the stationary stream (variance ×16 gives q ≈ 16 > 10).
     expect(
         run("rule=f-test"),
-        &[("stationary", &[]), ("mean", &[30]), ("variance", &[30]), ("shape", &[30])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[30]),
+            ("variance", &[30]),
+            ("shape", &[30]),
+        ],
     );
     // The fixed log10 q > 4 rule of the noise-free study cannot fire on noisy
     // transitions: q is capped near 1 + δ²/σ² (findings: "F1 0 on every one").
     expect(
         run("rule=threshold"),
-        &[("stationary", &[]), ("mean", &[]), ("variance", &[]), ("shape", &[])],
+        &[
+            ("stationary", &[]),
+            ("mean", &[]),
+            ("variance", &[]),
+            ("shape", &[]),
+        ],
     );
 }

@@ -35,6 +35,7 @@ pub mod classic;
 pub mod env;
 pub mod gym;
 pub mod params;
+pub mod pixels;
 pub mod registry;
 pub mod schedule;
 pub mod space;

@@ -19,6 +19,12 @@
 //! never calls `reset` on a sub-environment itself. `reset(Some(seed))`
 //! seeds sub-environment `i` with `seed + i`.
 //!
+//! Each sub-environment of a scheduled id keeps its own schedule counter:
+//! with `n` copies of `cartpole-ns`, copy `i` changes at *its own* episodes
+//! 500 and 1000 (about `500·n` episodes in all). A runner that wants one
+//! global count should use one environment, or give each copy a schedule
+//! with change points divided by `n`.
+//!
 //! ```
 //! use nsrl_envs::{vector::{SyncVectorEnv, VectorEnv}, Action};
 //! let mut v = SyncVectorEnv::make("cartpole", 2, 0).unwrap();
@@ -120,11 +126,22 @@ impl SyncVectorEnv {
 
     /// `n` copies of registry id `id`, copy `i` made with seed `seed + i`.
     pub fn make(id: &str, n: usize, seed: u64) -> Result<Self, EnvError> {
+        Self::make_with(id, n, seed, &crate::registry::EnvOverrides::default())
+    }
+
+    /// `n` copies of `id` with an experiment's overrides (each copy has its
+    /// own schedule counter), copy `i` made with seed `seed + i`.
+    pub fn make_with(
+        id: &str,
+        n: usize,
+        seed: u64,
+        overrides: &crate::registry::EnvOverrides,
+    ) -> Result<Self, EnvError> {
         if n == 0 {
             return Err(EnvError::Config("num_envs must be >= 1, got 0".into()));
         }
         let envs = (0..n as u64)
-            .map(|i| crate::registry::make(id, seed.wrapping_add(i)))
+            .map(|i| crate::registry::make_with(id, seed.wrapping_add(i), overrides))
             .collect::<Result<Vec<_>, _>>()?;
         Self::new(envs)
     }

@@ -225,9 +225,14 @@ fn errors_name_their_cause() {
     ));
 }
 
+/// Sends SIGKILL to `pid` (through Python, which these tests need anyway).
 fn kill(pid: u32) {
-    let ok = std::process::Command::new("kill")
-        .args(["-9", &pid.to_string()])
+    let python = GymConfig::new("x").python();
+    let ok = std::process::Command::new(python)
+        .args([
+            "-c",
+            &format!("import os, signal; os.kill({pid}, signal.SIGKILL)"),
+        ])
         .status()
         .unwrap()
         .success();
@@ -331,4 +336,53 @@ fn vector_env_matches_single_envs_and_seeds_seed_plus_i() {
         }
     }
     assert!(ended > 4, "episodes must end and autoreset ({ended})");
+}
+
+#[test]
+fn box_actions_cross_the_bridge_pendulum_matches_native() {
+    use nsrl_envs::classic::Pendulum;
+    let mut bridged = GymEnv::new(&cfg("Pendulum-v1"), 0).unwrap();
+    assert_eq!(bridged.action_space(), &Space::box1(vec![-2.0], vec![2.0]));
+    let mut native = Pendulum::new(0);
+    bridged.reset(Some(0)).unwrap();
+    native.reset(Some(0)).unwrap();
+    let state = [1.0, 0.5];
+    assert_eq!(
+        bridged.set_state(&state).unwrap(),
+        native.set_state(&state).unwrap()
+    );
+    for t in 0..50 {
+        let a = Action::Continuous(vec![(t as f32 * 0.37).sin() * 2.0]);
+        let (b, n) = (bridged.step(&a).unwrap(), native.step(&a).unwrap());
+        assert_eq!(b.obs, n.obs, "step {t}");
+        assert_eq!(b.reward, n.reward, "step {t}");
+    }
+    let out = bridged.step(&Action::Continuous(vec![3.0])).unwrap_err();
+    assert!(matches!(out, EnvError::InvalidAction { .. }), "{out}");
+}
+
+#[test]
+fn killing_one_worker_of_a_vector_env_stops_the_rollout_with_its_name() {
+    let mut c = cfg("CartPole-v1");
+    c.timeout_s = 5.0;
+    let mut v = GymVectorEnv::new(&c, None, 4, 2, 0).unwrap();
+    v.reset(None).unwrap();
+    let acts = vec![Action::Discrete(0); 4];
+    for _ in 0..3 {
+        v.step(&acts).unwrap();
+    }
+    kill(v.worker_pids()[1]);
+    let t0 = Instant::now();
+    let mut err = None;
+    // The first step after the kill may still be written into the pipe; the
+    // rollout must stop within a step or two, never hang.
+    for _ in 0..2 {
+        if let Err(e) = v.step(&acts) {
+            err = Some(e.to_string());
+            break;
+        }
+    }
+    let e = err.expect("a dead worker must stop the rollout");
+    assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+    assert!(e.contains("gym worker 1") && e.contains("exited"), "{e}");
 }

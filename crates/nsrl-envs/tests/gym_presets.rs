@@ -173,6 +173,9 @@ fn vizdoom_ns_scenario_and_light_change_at_episodes_2500_and_5000() {
         }
     }
     assert_eq!(n, 25);
+    // RGB when configured: H x W x 3 bytes.
+    let rgb = gym::make("vizdoom-ns?grey=false", 0).unwrap().unwrap();
+    assert_eq!(rgb.observation_space().shape(), vec![64, 80, 3]);
 }
 
 #[test]

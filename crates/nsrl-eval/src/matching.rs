@@ -59,7 +59,9 @@ pub fn score(detections: &[i64], truth: &[i64], pre: i64, tol: i64) -> Detection
     let mut used = vec![false; det.len()];
     let mut matched = Vec::new();
     for &c in &tr {
-        if let Some(i) = (0..det.len()).find(|&i| !used[i] && det[i] >= c - pre && det[i] <= c + tol) {
+        if let Some(i) =
+            (0..det.len()).find(|&i| !used[i] && det[i] >= c - pre && det[i] <= c + tol)
+        {
             used[i] = true;
             matched.push((c, det[i]));
         }
@@ -79,7 +81,12 @@ pub fn score(detections: &[i64], truth: &[i64], pre: i64, tol: i64) -> Detection
         true_positives: tp,
         missed: fnn,
         matched,
-        false_alarm_times: det.iter().zip(&used).filter(|(_, u)| !**u).map(|(d, _)| *d).collect(),
+        false_alarm_times: det
+            .iter()
+            .zip(&used)
+            .filter(|(_, u)| !**u)
+            .map(|(d, _)| *d)
+            .collect(),
     }
 }
 

@@ -49,7 +49,8 @@ pub fn mean_ci(values: &[f64], level: f64) -> MeanCi {
             upper: f64::NAN,
         };
     }
-    let sd = (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
+    let sd =
+        (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
     let t = StudentsT::new(0.0, 1.0, n as f64 - 1.0)
         .map(|d| d.inverse_cdf(0.5 + level / 2.0))
         .unwrap_or(f64::NAN);

@@ -200,3 +200,40 @@ fn nsrl_run_smoke_vizdoom_ns() {
         );
     }
 }
+
+#[test]
+fn ppo_solves_gym_cartpole_through_the_bridge() {
+    // The target of issue 3's native test (learn_cartpole.rs): PPO's sb3
+    // preset reaches a mean return of the last 20 episodes >= 475 within
+    // 100 k steps; here every step goes through Gymnasium's own CartPole-v1.
+    for seed in ["0", "1"] {
+        let out =
+            std::env::temp_dir().join(format!("nsrl-cli-gym-{}-ppo-{seed}", std::process::id()));
+        std::fs::remove_dir_all(&out).ok();
+        let o = Command::new(env!("CARGO_BIN_EXE_nsrl"))
+            .args([
+                "train",
+                "--env",
+                "gym:CartPole-v1",
+                "--preset",
+                "sb3",
+                "--steps",
+                "100000",
+            ])
+            .args(["--seed", seed, "--out", out.to_str().unwrap()])
+            .env("RAYON_NUM_THREADS", "1")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let mean = s["mean_return_last_20"].as_f64().unwrap();
+        assert!(
+            mean >= 475.0,
+            "seed {seed}: mean return of the last 20 episodes {mean}"
+        );
+        assert_eq!(s["env"], "gym:CartPole-v1");
+        std::fs::remove_dir_all(&out).ok();
+    }
+}

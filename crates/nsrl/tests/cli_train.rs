@@ -37,7 +37,10 @@ fn bad_input_is_one_line_and_exit_code_2() {
     std::fs::create_dir_all(&dir).unwrap();
     let out_dir = dir.join("run");
     let o = out_dir.to_str().unwrap();
-    assert_user_error(&run(&["train", "--env", "cartpole", "--algo", "dqn", "--out", o]), "allowed: ppo");
+    assert_user_error(
+        &run(&["train", "--env", "cartpole", "--algo", "dqn", "--out", o]),
+        "allowed: ppo",
+    );
     assert_user_error(
         &run(&["train", "--env", "cartpole", "--preset", "sb4", "--out", o]),
         "allowed: sb3, cleanrl, thesis",
@@ -45,29 +48,57 @@ fn bad_input_is_one_line_and_exit_code_2() {
     let misspelt = dir.join("misspelt.toml");
     std::fs::write(&misspelt, "[ppo]\nlerning_rate = 0.001\n").unwrap();
     assert_user_error(
-        &run(&["train", "--env", "cartpole", "--config", misspelt.to_str().unwrap(), "--out", o]),
+        &run(&[
+            "train",
+            "--env",
+            "cartpole",
+            "--config",
+            misspelt.to_str().unwrap(),
+            "--out",
+            o,
+        ]),
         "lerning_rate",
     );
     let range = dir.join("range.toml");
     std::fs::write(&range, "[ppo]\ngamma = 1.5\n").unwrap();
     assert_user_error(
-        &run(&["train", "--env", "cartpole", "--config", range.to_str().unwrap(), "--out", o]),
+        &run(&[
+            "train",
+            "--env",
+            "cartpole",
+            "--config",
+            range.to_str().unwrap(),
+            "--out",
+            o,
+        ]),
         "ppo.gamma",
     );
     assert_user_error(&run(&["train", "--env", "cartpol", "--out", o]), "cartpole");
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    assert_user_error(&run(&["train", "--resume", empty.to_str().unwrap()]), "config.toml");
-    assert!(!out_dir.join("config.toml").exists(), "a rejected run must not leave a run folder");
+    assert_user_error(
+        &run(&["train", "--resume", empty.to_str().unwrap()]),
+        "config.toml",
+    );
+    assert!(
+        !out_dir.join("config.toml").exists(),
+        "a rejected run must not leave a run folder"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 
 fn train(dir: &Path, extra: &[&str]) -> String {
-    let mut args = vec!["train", "--env", "cartpole", "--preset", "cleanrl", "--seed", "3", "--out"];
+    let mut args = vec![
+        "train", "--env", "cartpole", "--preset", "cleanrl", "--seed", "3", "--out",
+    ];
     args.push(dir.to_str().unwrap());
     args.extend_from_slice(extra);
     let out = run(&args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     std::fs::read_to_string(dir.join("episodes.csv")).unwrap()
 }
 
@@ -81,21 +112,43 @@ fn same_seed_same_csv_and_killed_then_resumed_run_matches() {
     let steps = ["--steps", "30720", "--config", cfg_s];
     let (a, b, c) = (root.join("a"), root.join("b"), root.join("c"));
     let csv_a = train(&a, &steps);
-    assert_eq!(csv_a.lines().next(), Some("episode,env_step,return,length,stage"));
+    assert_eq!(
+        csv_a.lines().next(),
+        Some("episode,env_step,return,length,stage")
+    );
     assert!(csv_a.lines().count() > 50);
     assert_eq!(train(&b, &steps), csv_a);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
-    for k in ["env_steps", "episodes", "wall_s", "steps_per_s", "mean_return_last_20"] {
+    for k in [
+        "env_steps",
+        "episodes",
+        "wall_s",
+        "steps_per_s",
+        "mean_return_last_20",
+    ] {
         assert!(summary.get(k).is_some(), "summary.json lacks {k}");
     }
     assert_eq!(summary["env_steps"], 30720);
     let config = std::fs::read_to_string(a.join("config.toml")).unwrap();
-    assert!(config.contains("learning_rate") && config.contains("hidden_sizes"), "{config}");
+    assert!(
+        config.contains("learning_rate") && config.contains("hidden_sizes"),
+        "{config}"
+    );
 
     // Start the same run, kill it once a checkpoint exists, resume it.
     let mut child = nsrl()
-        .args(["train", "--env", "cartpole", "--preset", "cleanrl", "--seed", "3", "--out", c.to_str().unwrap()])
+        .args([
+            "train",
+            "--env",
+            "cartpole",
+            "--preset",
+            "cleanrl",
+            "--seed",
+            "3",
+            "--out",
+            c.to_str().unwrap(),
+        ])
         .args(steps)
         .stderr(std::process::Stdio::null())
         .stdout(std::process::Stdio::null())
@@ -110,9 +163,19 @@ fn same_seed_same_csv_and_killed_then_resumed_run_matches() {
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(ck.exists());
-    assert!(!c.join("summary.json").exists(), "the run finished before it could be interrupted");
+    assert!(
+        !c.join("summary.json").exists(),
+        "the run finished before it could be interrupted"
+    );
     let out = run(&["train", "--resume", c.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(std::fs::read_to_string(c.join("episodes.csv")).unwrap(), csv_a);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(c.join("episodes.csv")).unwrap(),
+        csv_a
+    );
     let _ = std::fs::remove_dir_all(root);
 }

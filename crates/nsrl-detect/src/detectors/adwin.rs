@@ -69,7 +69,11 @@ impl AdwinConfig {
             return Err(bad("max_buckets", self.max_buckets, "an integer >= 1"));
         }
         if self.min_window_length < 1 {
-            return Err(bad("min_window_length", self.min_window_length, "an integer >= 1"));
+            return Err(bad(
+                "min_window_length",
+                self.min_window_length,
+                "an integer >= 1",
+            ));
         }
         Ok(())
     }

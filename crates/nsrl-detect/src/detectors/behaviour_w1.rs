@@ -41,7 +41,12 @@ use serde::{Deserialize, Serialize};
 
 /// Per-trajectory features: the mean state, the action histogram over
 /// `n_actions` discrete actions (fractions), the return and the length.
-pub fn trajectory_features(states: &[Vec<f64>], actions: &[usize], n_actions: usize, ret: f64) -> Vec<f64> {
+pub fn trajectory_features(
+    states: &[Vec<f64>],
+    actions: &[usize],
+    n_actions: usize,
+    ret: f64,
+) -> Vec<f64> {
     let d = states.first().map_or(0, |s| s.len());
     let mut f = vec![0.0; d];
     for s in states {
@@ -173,7 +178,9 @@ impl BehaviourW1 {
     /// tests against the previous update's.
     pub fn update(&mut self, embeddings: &[Vec<f64>]) -> Result<Decision> {
         if embeddings.is_empty() {
-            return Err(DetectError::Input("behaviour-w1: an update with no embeddings".into()));
+            return Err(DetectError::Input(
+                "behaviour-w1: an update with no embeddings".into(),
+            ));
         }
         if let Some(p) = &self.prev {
             if p[0].len() != embeddings[0].len() {
@@ -186,7 +193,9 @@ impl BehaviourW1 {
         }
         let mut dec = Decision::NONE;
         if let Some(prev) = &self.prev {
-            let seed = self.seed.wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let seed = self
+                .seed
+                .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
             self.tests += 1;
             let t = wasserstein_test(prev, embeddings, 1, self.cfg.permutations, seed, None)?;
             let p = t.p_value.unwrap_or(1.0);

@@ -164,12 +164,14 @@ impl BocpdDetector {
     /// excess over the threshold.
     pub fn update(&mut self, x: &[f64]) -> Result<Decision> {
         if x.is_empty() || x.iter().any(|v| !v.is_finite()) {
-            return Err(DetectError::Input("bocpd: a point must have finite values".into()));
+            return Err(DetectError::Input(
+                "bocpd: a point must have finite values".into(),
+            ));
         }
         let cfg = &self.cfg;
-        let model = self
-            .model
-            .get_or_insert_with(|| Bocpd::new(x.len(), cfg.prior(), cfg.lambda, cfg.max_run_length));
+        let model = self.model.get_or_insert_with(|| {
+            Bocpd::new(x.len(), cfg.prior(), cfg.lambda, cfg.max_run_length)
+        });
         if model.dim() != x.len() {
             return Err(DetectError::Input(format!(
                 "bocpd: a point of dimension {} after dimension {}",

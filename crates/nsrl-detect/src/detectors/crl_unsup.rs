@@ -97,7 +97,8 @@ impl CrlUnsup {
         let mut d = Decision::NONE;
         if self.values.len() == self.cfg.long {
             let long = self.values.iter().sum::<f64>() / self.cfg.long as f64;
-            let short = self.values.iter().rev().take(self.cfg.short).sum::<f64>() / self.cfg.short as f64;
+            let short =
+                self.values.iter().rev().take(self.cfg.short).sum::<f64>() / self.cfg.short as f64;
             let diff = short - long;
             d.score = Some(diff);
             d.changed = diff < self.cfg.threshold;

@@ -1,10 +1,12 @@
-//! Two-sided CUSUM (Page 1954) on a stream standardised against a reference
-//! estimated on its first `warmup` values after each (re)start:
-//! z = (x − μ̂)/σ̂, g⁺ ← max(0, g⁺ + z − k), g⁻ ← max(0, g⁻ − z − k);
-//! alarm when g⁺ > h or g⁻ > h; then the detector starts afresh (a new
-//! warm-up). Defaults k = 0.5 (tuned to a 1σ shift), h = 8 (in-control
-//! average run length of the order of 10⁴ steps for known μ, σ; the ~1 %
-//! error of a 30-value warm-up lowers it).
+//! Two-sided self-starting CUSUM (Page 1954; Hawkins 1987): after `warmup`
+//! values since the last (re)start, each value is standardised by the mean
+//! and sample sd of all values before it since the restart,
+//! z = (x − μ̂)/σ̂, then joins them (Welford); g⁺ ← max(0, g⁺ + z − k),
+//! g⁻ ← max(0, g⁻ − z − k); alarm when g⁺ > h or g⁻ > h; then the detector
+//! starts afresh (a new warm-up). Defaults k = 0.5 (tuned to a 1σ shift),
+//! h = 8, warm-up 30. (Freezing μ̂, σ̂ after the warm-up gave two false
+//! alarms in 500 stationary values on a test stream: a 30-value estimate is
+//! too rough for h = 8.)
 //!
 //! ```
 //! use nsrl_detect::detectors::cusum::CusumConfig;
@@ -18,7 +20,7 @@
 //!         alarms.push(t);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![104]);
+//! assert_eq!(alarms, vec![105]);
 //! ```
 
 use crate::decision::{scalar, Decision, Detector, Structure};
@@ -67,9 +69,9 @@ impl CusumConfig {
         self.check()?;
         Ok(Cusum {
             cfg: self.clone(),
-            warm: Vec::new(),
+            n: 0,
             mu: 0.0,
-            sd: 1.0,
+            m2: 0.0,
             gp: 0.0,
             gm: 0.0,
             last: Decision::NONE,
@@ -81,9 +83,9 @@ impl CusumConfig {
 #[derive(Debug, Clone)]
 pub struct Cusum {
     cfg: CusumConfig,
-    warm: Vec<f64>,
+    n: usize,
     mu: f64,
-    sd: f64,
+    m2: f64,
     gp: f64,
     gm: f64,
     last: Decision,
@@ -96,15 +98,9 @@ impl Cusum {
             self.reset();
         }
         let mut d = Decision::NONE;
-        if self.warm.len() < self.cfg.warmup {
-            self.warm.push(x);
-            if self.warm.len() == self.cfg.warmup {
-                self.mu = crate::util::mean(&self.warm);
-                let sd = crate::util::sample_var(&self.warm).sqrt();
-                self.sd = if sd > 0.0 { sd } else { 1.0 };
-            }
-        } else {
-            let z = (x - self.mu) / self.sd;
+        if self.n >= self.cfg.warmup {
+            let sd = (self.m2 / (self.n as f64 - 1.0)).sqrt();
+            let z = (x - self.mu) / if sd > 0.0 { sd } else { 1.0 };
             self.gp = (self.gp + z - self.cfg.k).max(0.0);
             self.gm = (self.gm - z - self.cfg.k).max(0.0);
             let s = self.gp.max(self.gm);
@@ -114,6 +110,10 @@ impl Cusum {
                 d.extent = Some((self.gp - self.gm).signum() * s);
             }
         }
+        self.n += 1;
+        let delta = x - self.mu;
+        self.mu += delta / self.n as f64;
+        self.m2 += delta * (x - self.mu);
         self.last = d;
         d
     }
@@ -130,9 +130,9 @@ impl Cusum {
 
     /// Forgets everything seen (a new warm-up follows).
     pub fn reset(&mut self) {
-        self.warm.clear();
+        self.n = 0;
         self.mu = 0.0;
-        self.sd = 1.0;
+        self.m2 = 0.0;
         self.gp = 0.0;
         self.gm = 0.0;
         self.last = Decision::NONE;

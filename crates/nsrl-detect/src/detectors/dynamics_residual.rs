@@ -264,7 +264,13 @@ impl LinearModel {
 
     fn refit(&mut self) {
         self.coef = if self.total.n > 0 {
-            chol_solve(&self.total.xtx, &self.total.xty, self.p(), self.state_dim, self.ridge)
+            chol_solve(
+                &self.total.xtx,
+                &self.total.xty,
+                self.p(),
+                self.state_dim,
+                self.ridge,
+            )
         } else {
             None
         };
@@ -331,10 +337,17 @@ impl DynamicsModel for LinearModel {
         if df < 1.0 {
             return None;
         }
-        Some((self.rss(&self.total, b).iter().map(|r| r / df).collect(), df))
+        Some((
+            self.rss(&self.total, b).iter().map(|r| r / df).collect(),
+            df,
+        ))
     }
     fn target_mean_square(&self) -> Vec<f64> {
-        self.total.yy.iter().map(|v| v / self.total.n.max(1) as f64).collect()
+        self.total
+            .yy
+            .iter()
+            .map(|v| v / self.total.n.max(1) as f64)
+            .collect()
     }
     fn loo_mse(&self) -> Vec<Vec<f64>> {
         let (p, d) = (self.p(), self.state_dim);
@@ -447,10 +460,18 @@ impl DynamicsResidualConfig {
             return Err(bad("min_q", self.min_q, "a finite number >= 1"));
         }
         if !self.log10_threshold.is_finite() {
-            return Err(bad("log10_threshold", self.log10_threshold, "a finite number"));
+            return Err(bad(
+                "log10_threshold",
+                self.log10_threshold,
+                "a finite number",
+            ));
         }
         if self.min_transitions < 1 {
-            return Err(bad("min_transitions", self.min_transitions, "an integer >= 1"));
+            return Err(bad(
+                "min_transitions",
+                self.min_transitions,
+                "an integer >= 1",
+            ));
         }
         if self.min_episodes < 1 {
             return Err(bad("min_episodes", self.min_episodes, "an integer >= 1"));
@@ -469,8 +490,12 @@ impl DynamicsResidualConfig {
     pub fn build(&self, _seed: u64) -> Result<DynamicsResidual> {
         self.check()?;
         let model: Option<Box<dyn DynamicsModel>> = (self.state_dim > 0).then(|| {
-            Box::new(LinearModel::new(self.state_dim, self.action_dim, self.target, self.ridge))
-                as Box<dyn DynamicsModel>
+            Box::new(LinearModel::new(
+                self.state_dim,
+                self.action_dim,
+                self.target,
+                self.ridge,
+            )) as Box<dyn DynamicsModel>
         });
         Ok(DynamicsResidual {
             cfg: self.clone(),
@@ -521,9 +546,12 @@ impl DynamicsResidual {
         }
         let cfg = &self.cfg;
         let mut dec = Decision::NONE;
-        let ready = model.transitions() >= cfg.min_transitions && model.episodes() >= cfg.min_episodes;
+        let ready =
+            model.transitions() >= cfg.min_transitions && model.episodes() >= cfg.min_episodes;
         if ready {
-            if let (Some(res), Some((var, df))) = (model.residuals(episode), model.reference_variance()) {
+            if let (Some(res), Some((var, df))) =
+                (model.residuals(episode), model.reference_variance())
+            {
                 let ne = episode.len() as f64;
                 let ms = model.target_mean_square();
                 let floor: Vec<f64> = ms.iter().map(|m| cfg.var_floor * m + 1e-300).collect();
@@ -546,7 +574,8 @@ impl DynamicsResidual {
                         let p = (p_min * d as f64).min(1.0);
                         let p_adj = (p * cfg.bonferroni_n as f64).min(1.0);
                         dec.p_value = Some(p_adj);
-                        let mut alarm = p < cfg.alpha / cfg.bonferroni_n as f64 && log_q > cfg.min_q.log10();
+                        let mut alarm =
+                            p < cfg.alpha / cfg.bonferroni_n as f64 && log_q > cfg.min_q.log10();
                         if alarm && cfg.empirical_null {
                             let null_max = model
                                 .loo_mse()
@@ -588,7 +617,12 @@ impl DynamicsResidual {
                 )));
             }
             let sd = (w - ad) / 2;
-            self.model = Some(Box::new(LinearModel::new(sd, ad, self.cfg.target, self.cfg.ridge)));
+            self.model = Some(Box::new(LinearModel::new(
+                sd,
+                ad,
+                self.cfg.target,
+                self.cfg.ridge,
+            )));
         }
         let sd = self.model.as_ref().map_or(0, |m| m.output_dim());
         let ad = self.cfg.action_dim;

@@ -89,7 +89,11 @@ impl EpisodicMmdConfig {
         }
         if let Some(b) = self.bandwidth {
             if !(b > 0.0 && b.is_finite()) {
-                return Err(bad("bandwidth", b, "a finite number > 0, or null for the median heuristic"));
+                return Err(bad(
+                    "bandwidth",
+                    b,
+                    "a finite number > 0, or null for the median heuristic",
+                ));
             }
         }
         Ok(())
@@ -121,7 +125,11 @@ pub struct EpisodicMmd {
 }
 
 /// Pools episodes into rows and group labels, subsampled to `max` rows.
-fn pool(eps: &[&Vec<Vec<f64>>], max: usize, r: &mut rand_chacha::ChaCha8Rng) -> (Vec<Vec<f64>>, Vec<i64>) {
+fn pool(
+    eps: &[&Vec<Vec<f64>>],
+    max: usize,
+    r: &mut rand_chacha::ChaCha8Rng,
+) -> (Vec<Vec<f64>>, Vec<i64>) {
     let mut rows = Vec::new();
     let mut labels = Vec::new();
     for (g, e) in eps.iter().enumerate() {
@@ -159,7 +167,9 @@ impl EpisodicMmd {
         }
         let mut dec = Decision::NONE;
         if self.history.len() == 2 * w {
-            let seed = self.seed.wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let seed = self
+                .seed
+                .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
             self.tests += 1;
             let mut r = rng(seed);
             let old: Vec<&Vec<Vec<f64>>> = self.history.iter().take(w).collect();
@@ -167,7 +177,10 @@ impl EpisodicMmd {
             let (xa, ga) = pool(&old, self.cfg.max_per_side, &mut r);
             let (xb, gb) = pool(&new, self.cfg.max_per_side, &mut r);
             let groups = self.cfg.grouped.then_some(Groups { a: &ga, b: &gb });
-            let bw = self.cfg.bandwidth.map_or(Bandwidth::Median, Bandwidth::Fixed);
+            let bw = self
+                .cfg
+                .bandwidth
+                .map_or(Bandwidth::Median, Bandwidth::Fixed);
             if xa.len() >= 2 && xb.len() >= 2 {
                 let res = mmd_test(&xa, &xb, bw, self.cfg.permutations, seed ^ 1, groups)?;
                 let p = res.test.p_value.unwrap_or(1.0);

@@ -85,13 +85,21 @@ impl OdcpConfig {
             return Err(bad("min_seg", self.min_seg, "an integer >= 2"));
         }
         if self.min_window < 2 * self.min_seg {
-            return Err(bad("min_window", self.min_window, "an integer >= 2·min_seg"));
+            return Err(bad(
+                "min_window",
+                self.min_window,
+                "an integer >= 2·min_seg",
+            ));
         }
         if self.step < 1 {
             return Err(bad("step", self.step, "an integer >= 1"));
         }
         if self.max_window < self.min_window {
-            return Err(bad("max_window", self.max_window, "an integer >= min_window"));
+            return Err(bad(
+                "max_window",
+                self.max_window,
+                "an integer >= min_window",
+            ));
         }
         if self.permutations < 1 {
             return Err(bad("permutations", self.permutations, "an integer >= 1"));
@@ -138,11 +146,14 @@ impl Odcp {
     pub fn update(&mut self, x: &[f64]) -> Result<Decision> {
         let d = *self.dim.get_or_insert(x.len());
         if x.len() != d || d == 0 || x.iter().any(|v| !v.is_finite()) {
-            return Err(DetectError::Input(format!("odcp: a point of {d} finite values was expected")));
+            return Err(DetectError::Input(format!(
+                "odcp: a point of {d} finite values was expected"
+            )));
         }
         let mut v = x.to_vec();
         if self.cfg.jitter > 0.0 {
-            let n = Normal::new(0.0, self.cfg.jitter).map_err(|e| DetectError::Input(e.to_string()))?;
+            let n =
+                Normal::new(0.0, self.cfg.jitter).map_err(|e| DetectError::Input(e.to_string()))?;
             for a in v.iter_mut() {
                 *a += n.sample(&mut self.rng);
             }
@@ -153,7 +164,8 @@ impl Odcp {
             self.window.remove(0);
         }
         let n = self.window.len();
-        let due = n >= self.cfg.min_window && (n == self.cfg.min_window || self.since >= self.cfg.step);
+        let due =
+            n >= self.cfg.min_window && (n == self.cfg.min_window || self.since >= self.cfg.step);
         let mut dec = Decision::NONE;
         if due {
             self.since = 0;

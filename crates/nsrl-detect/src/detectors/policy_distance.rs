@@ -42,7 +42,12 @@ pub fn weight_distance(before: &[&[f64]], after: &[&[f64]]) -> f64 {
         .zip(after)
         .map(|(b, a)| {
             let nb = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let nd = b.iter().zip(a.iter()).map(|(x, y)| (y - x) * (y - x)).sum::<f64>().sqrt();
+            let nd = b
+                .iter()
+                .zip(a.iter())
+                .map(|(x, y)| (y - x) * (y - x))
+                .sum::<f64>()
+                .sqrt();
             1.0 + nd / if nb > 0.0 { nb } else { 1.0 }
         })
         .product()
@@ -60,7 +65,10 @@ pub struct PolicyDistanceConfig {
 
 impl Default for PolicyDistanceConfig {
     fn default() -> Self {
-        Self { window: 250, k: 3.0 }
+        Self {
+            window: 250,
+            k: 3.0,
+        }
     }
 }
 

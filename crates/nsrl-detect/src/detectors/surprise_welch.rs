@@ -80,7 +80,11 @@ impl SurpriseWelch {
                 changed: r.p_value < self.cfg.alpha,
                 p_value: Some(r.p_value),
                 score: Some(r.statistic),
-                extent: Some(if diff == 0.0 { f64::INFINITY } else { (1.0 / diff).abs() }),
+                extent: Some(if diff == 0.0 {
+                    f64::INFINITY
+                } else {
+                    (1.0 / diff).abs()
+                }),
             };
         } else if surprise.len() < 2 {
             return Err(crate::error::DetectError::Input(

@@ -26,7 +26,11 @@ impl TwoWindow {
     }
 
     /// Adds a row; returns (reference, recent) when a test is due.
-    pub(crate) fn push(&mut self, id: &str, x: &[f64]) -> Result<Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>> {
+    pub(crate) fn push(
+        &mut self,
+        id: &str,
+        x: &[f64],
+    ) -> Result<Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>> {
         let d = *self.dim.get_or_insert(x.len());
         if x.len() != d || d == 0 || x.iter().any(|v| !v.is_finite()) {
             return Err(DetectError::Input(format!(

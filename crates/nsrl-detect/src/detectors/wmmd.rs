@@ -112,12 +112,24 @@ impl Wmmd {
         }
         let mut dec = Decision::NONE;
         if let Some((a, b)) = self.win.push("wmmd", x)? {
-            let seed = self.seed.wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let seed = self
+                .seed
+                .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
             self.tests += 1;
             let n = b.len();
-            let wb: Vec<f64> = (0..n).map(|i| self.cfg.decay.powi((n - 1 - i) as i32)).collect();
+            let wb: Vec<f64> = (0..n)
+                .map(|i| self.cfg.decay.powi((n - 1 - i) as i32))
+                .collect();
             let wa = vec![1.0; a.len()];
-            let (t, _) = wmmd_test(&a, &wa, &b, &wb, Bandwidth::Median, self.cfg.permutations, seed)?;
+            let (t, _) = wmmd_test(
+                &a,
+                &wa,
+                &b,
+                &wb,
+                Bandwidth::Median,
+                self.cfg.permutations,
+                seed,
+            )?;
             let p = t.p_value.unwrap_or(1.0);
             dec = Decision {
                 changed: p < self.cfg.alpha,

@@ -76,7 +76,8 @@ pub struct Bocpd {
 /// and squared scale `s2` at `x`.
 fn student_t_logpdf(x: f64, nu: f64, loc: f64, s2: f64) -> f64 {
     let z = (x - loc) * (x - loc) / s2;
-    ln_gamma(0.5 * (nu + 1.0)) - ln_gamma(0.5 * nu)
+    ln_gamma(0.5 * (nu + 1.0))
+        - ln_gamma(0.5 * nu)
         - 0.5 * (nu * std::f64::consts::PI * s2).ln()
         - 0.5 * (nu + 1.0) * (z / nu).ln_1p()
 }
@@ -123,13 +124,33 @@ impl Bocpd {
         self.t = 0;
     }
 
-    /// log π_r = log p(x | run length r), summed over dimensions.
+    /// log π_r = log p(x | run length r), summed over dimensions. The
+    /// Student-t's normalising constant depends on α only, which is the same
+    /// in every dimension for a given run length, so it is computed once.
     fn log_pred(&self, r: usize, x: &[f64]) -> f64 {
-        let mut s = 0.0;
+        let i0 = r * self.dim;
+        let a = self.alpha[i0];
+        let nu = 2.0 * a;
+        let same_alpha = self.alpha[i0..i0 + self.dim].iter().all(|&v| v == a);
+        if !same_alpha {
+            let mut s = 0.0;
+            for (d, &xd) in x.iter().enumerate() {
+                let i = i0 + d;
+                let (mu, k, a, b) = (self.mu[i], self.kappa[i], self.alpha[i], self.beta[i]);
+                s += student_t_logpdf(xd, 2.0 * a, mu, b * (k + 1.0) / (a * k));
+            }
+            return s;
+        }
+        let c = ln_gamma(0.5 * (nu + 1.0))
+            - ln_gamma(0.5 * nu)
+            - 0.5 * (nu * std::f64::consts::PI).ln();
+        let mut s = self.dim as f64 * c;
         for (d, &xd) in x.iter().enumerate() {
-            let i = r * self.dim + d;
-            let (mu, k, a, b) = (self.mu[i], self.kappa[i], self.alpha[i], self.beta[i]);
-            s += student_t_logpdf(xd, 2.0 * a, mu, b * (k + 1.0) / (a * k));
+            let i = i0 + d;
+            let (mu, k, b) = (self.mu[i], self.kappa[i], self.beta[i]);
+            let s2 = b * (k + 1.0) / (a * k);
+            let z = (xd - mu) * (xd - mu) / s2;
+            s += -0.5 * s2.ln() - 0.5 * (nu + 1.0) * (z / nu).ln_1p();
         }
         s
     }
@@ -237,7 +258,11 @@ impl Bocpd {
                 let (mu, k, a, b) = (self.mu[i], self.kappa[i], self.alpha[i], self.beta[i]);
                 let scale2 = b * (k + 1.0) / (a * k);
                 let nu = 2.0 * a;
-                let var = if nu > 2.0 { scale2 * nu / (nu - 2.0) } else { scale2 };
+                let var = if nu > 2.0 {
+                    scale2 * nu / (nu - 2.0)
+                } else {
+                    scale2
+                };
                 m[j] += w * mu;
                 s2[j] += w * (var + mu * mu);
             }

@@ -69,7 +69,9 @@ pub fn dirichlet_mle(mean_log: &[f64]) -> Vec<f64> {
         let z = trigamma(s);
         let mut sum_gq = 0.0;
         let mut sum_1q = 0.0;
-        let g: Vec<f64> = (0..k).map(|i| ps - digamma(alpha[i]) + mean_log[i]).collect();
+        let g: Vec<f64> = (0..k)
+            .map(|i| ps - digamma(alpha[i]) + mean_log[i])
+            .collect();
         let q: Vec<f64> = alpha.iter().map(|a| -trigamma(*a)).collect();
         for i in 0..k {
             sum_gq += g[i] / q[i];

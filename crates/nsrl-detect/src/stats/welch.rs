@@ -53,14 +53,19 @@ pub fn welch(a: &[f64], b: &[f64]) -> Result<WelchResult> {
     if se2 == 0.0 {
         let diff = ma - mb;
         return Ok(WelchResult {
-            statistic: if diff == 0.0 { 0.0 } else { diff.signum() * f64::INFINITY },
+            statistic: if diff == 0.0 {
+                0.0
+            } else {
+                diff.signum() * f64::INFINITY
+            },
             df: na + nb - 2.0,
             p_value: if diff == 0.0 { 1.0 } else { 0.0 },
         });
     }
     let t = (ma - mb) / se2.sqrt();
     let df = se2 * se2 / (va * va / (na - 1.0) + vb * vb / (nb - 1.0));
-    let dist = StudentsT::new(0.0, 1.0, df).map_err(|e| DetectError::Input(format!("welch: {e}")))?;
+    let dist =
+        StudentsT::new(0.0, 1.0, df).map_err(|e| DetectError::Input(format!("welch: {e}")))?;
     let p = (2.0 * dist.sf(t.abs())).min(1.0);
     Ok(WelchResult {
         statistic: t,

@@ -30,12 +30,16 @@ pub fn wmmd_test(
 ) -> Result<(TestResult, f64)> {
     check_pair("wmmd", x, y, 1)?;
     if wx.len() != x.len() || wy.len() != y.len() {
-        return Err(DetectError::Input("wmmd: one weight per row is needed".into()));
+        return Err(DetectError::Input(
+            "wmmd: one weight per row is needed".into(),
+        ));
     }
     let norm = |w: &[f64]| -> Result<Vec<f64>> {
         let s: f64 = w.iter().sum();
         if w.iter().any(|v| !(v.is_finite() && *v >= 0.0)) || s <= 0.0 {
-            return Err(DetectError::Input("wmmd: weights must be >= 0 with a positive sum".into()));
+            return Err(DetectError::Input(
+                "wmmd: weights must be >= 0 with a positive sum".into(),
+            ));
         }
         Ok(w.iter().map(|v| v / s).collect())
     };
@@ -44,7 +48,9 @@ pub fn wmmd_test(
     let sigma = match bandwidth {
         Bandwidth::Median => median_heuristic(&pooled),
         Bandwidth::Fixed(s) if s > 0.0 && s.is_finite() => s,
-        Bandwidth::Fixed(s) => return Err(crate::error::bad("bandwidth", s, "a finite number > 0")),
+        Bandwidth::Fixed(s) => {
+            return Err(crate::error::bad("bandwidth", s, "a finite number > 0"))
+        }
     };
     let n = pooled.len();
     let g = 1.0 / (2.0 * sigma * sigma);

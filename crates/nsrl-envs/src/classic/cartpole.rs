@@ -25,7 +25,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use super::{check_action, check_finite, check_state, reseed, Phase};
+use super::{check_finite, check_state, reseed, Phase};
 use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
@@ -183,13 +183,17 @@ impl Env for CartPole {
 
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         self.phase.check_step()?;
-        check_action(&self.action_space, action)?;
-        let [mut x, mut x_dot, mut theta, mut theta_dot] = self.state;
-        let force = if *action == Action::Discrete(1) {
-            self.force_mag
-        } else {
-            -self.force_mag
+        let force = match action {
+            Action::Discrete(1) => self.force_mag,
+            Action::Discrete(0) => -self.force_mag,
+            other => {
+                return Err(EnvError::InvalidAction {
+                    action: other.clone(),
+                    space: self.action_space.describe(),
+                })
+            }
         };
+        let [mut x, mut x_dot, mut theta, mut theta_dot] = self.state;
         let costheta = theta.cos();
         let sintheta = theta.sin();
         // Same operation order as Gymnasium's `step`.

@@ -18,7 +18,7 @@ use super::{config_of, GymEnv, GymVectorEnv};
 use crate::env::{Action, Env, EnvError};
 use crate::vector::VectorEnv;
 
-/// The result of [`bench`].
+/// The result of [`bench()`].
 #[derive(Debug, Clone, Serialize)]
 pub struct BridgeBench {
     /// Environment id.

@@ -29,6 +29,19 @@
 //! [`crate::env::Env::set_param`] from a schedule makes any Gymnasium env
 //! non-stationary.
 //!
+//! # What is here
+//!
+//! * [`make`] / [`make_vector`]: a `gym:` id or a bridged preset as one
+//!   [`GymEnv`] (an [`Env`]) or a [`GymVectorEnv`] (several envs per worker,
+//!   several workers, stepped in parallel; a [`VectorEnv`]).
+//! * `gym:<ID>?k=v&...`: keyword arguments for `gymnasium.make` (values read
+//!   as JSON where they parse); `gym:module:Id` imports `module` first
+//!   (Gymnasium's own syntax); ids starting with `MiniGrid-`, `BabyAI-` or
+//!   `Vizdoom` import `minigrid` / `vizdoom` automatically.
+//! * [`presets`]: `lunarlander-ns`, `minigrid-ns`, `vizdoom-ns`.
+//! * [`bench()`]: the bridge's steps per second against the pure Python loop
+//!   (`nsrl bench env --env gym:CartPole-v1`).
+//!
 //! Environment variables: `NSRL_PYTHON` (interpreter, default `python3`),
 //! `NSRL_GYM_PYTHONPATH` (folder with `nsrl_gym`, default the repository's
 //! `python/`, resolved at compile time), `NSRL_GYM_TIMEOUT` (seconds a
@@ -48,7 +61,7 @@
 mod bench;
 mod config;
 mod env;
-mod presets;
+pub mod presets;
 mod protocol;
 mod vector;
 mod worker;

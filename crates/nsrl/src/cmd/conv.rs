@@ -11,14 +11,18 @@
 //!   1024-d encoder output), input 64×3×64×64, loss = mean squared encoder
 //!   output + mean squared reconstruction error.
 //!
+//! Both take an Adam step (lr 1e-3) as one flat loop
+//! ([`nsrl_agents::adam::Adam`]), for nsrl's convolutions and candle's alike.
+//!
 //! PyTorch 2.15 on this machine, one thread (`scripts/gen_conv_reference.py
 //! --bench`, same networks): see the report of issue 7; the issue's figures
 //! are 20 ms and 263 ms.
 
 use anyhow::{bail, Context};
-use candle_core::{DType, Device, Module, Tensor};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarMap};
+use candle_core::{DType, Device, Module, Tensor, Var};
+use candle_nn::VarMap;
 use clap::Args;
+use nsrl_agents::adam::Adam;
 use nsrl_agents::conv::{
     seeded_var_builder, ConvImpl, PlanetDecoder, PlanetEncoder, ThesisEncoder,
 };
@@ -79,16 +83,11 @@ fn time_step(w: Workload, imp: ConvImpl, warmup: usize, iters: usize) -> candle_
             })
         }
     };
-    let params = ParamsAdamW {
-        lr: 1e-3,
-        weight_decay: 0.0,
-        ..Default::default()
-    };
-    let mut opt = AdamW::new(map.all_vars(), params)?;
+    let mut opt = FlatAdam::new(map.all_vars())?;
     let mut step = || -> candle_core::Result<()> {
         let loss = loss_fn()?;
-        opt.backward_step(&loss)?;
-        loss.to_scalar::<f32>().map(|_| ())
+        let grads = loss.backward()?;
+        opt.step(&grads, 1e-3)
     };
     for _ in 0..warmup {
         step()?;
@@ -98,6 +97,62 @@ fn time_step(w: Workload, imp: ConvImpl, warmup: usize, iters: usize) -> candle_
         step()?;
     }
     Ok(t0.elapsed().as_secs_f64() * 1e3 / iters as f64)
+}
+
+/// `torch.optim.Adam` over candle variables, through nsrl's flat [`Adam`]
+/// (one loop over all parameters; candle-nn's `AdamW` costs about ten
+/// full-size tensor ops per parameter tensor, 120 ms per step for PlaNet's
+/// 5.3 M parameters here, which would hide the convolutions' cost).
+struct FlatAdam {
+    vars: Vec<Var>,
+    params: Vec<f32>,
+    grad: Vec<f32>,
+    adam: Adam,
+}
+
+impl FlatAdam {
+    fn new(mut vars: Vec<Var>) -> candle_core::Result<Self> {
+        // VarMap order is a hash order; Adam is elementwise, so the order only
+        // has to stay fixed for the life of the optimizer.
+        vars.sort_by_key(|v| std::cmp::Reverse(v.elem_count()));
+        let mut params = Vec::new();
+        for v in &vars {
+            params.extend(v.flatten_all()?.to_vec1::<f32>()?);
+        }
+        let n = params.len();
+        Ok(Self {
+            vars,
+            params,
+            grad: Vec::with_capacity(n),
+            adam: Adam::new(n, 1e-8),
+        })
+    }
+
+    fn step(
+        &mut self,
+        grads: &candle_core::backprop::GradStore,
+        lr: f64,
+    ) -> candle_core::Result<()> {
+        self.grad.clear();
+        for v in &self.vars {
+            match grads.get(v) {
+                Some(g) => self.grad.extend(g.flatten_all()?.to_vec1::<f32>()?),
+                None => self.grad.resize(self.grad.len() + v.elem_count(), 0.0),
+            }
+        }
+        self.adam.step(&mut self.params, &self.grad, lr);
+        let mut off = 0;
+        for v in &self.vars {
+            let n = v.elem_count();
+            v.set(&Tensor::from_slice(
+                &self.params[off..off + n],
+                v.shape(),
+                v.device(),
+            )?)?;
+            off += n;
+        }
+        Ok(())
+    }
 }
 
 /// Runs the convolution benchmark and prints one JSON object.

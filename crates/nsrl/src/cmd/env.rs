@@ -314,6 +314,28 @@ fn replay(a: ReplayArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// CPU time this thread has run, in seconds (Linux `schedstat`, ns
+/// resolution), or `None` where unavailable. The machine is shared, so
+/// steps per CPU-second is the figure that does not depend on the load.
+fn thread_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// `(steps per wall-clock second, steps per CPU second)` of `f`.
+fn timed(steps: u64, f: impl FnOnce() -> anyhow::Result<()>) -> anyhow::Result<(f64, Option<f64>)> {
+    let c0 = thread_cpu_s();
+    let t0 = Instant::now();
+    f()?;
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (c0, thread_cpu_s()) {
+        (Some(a), Some(b)) if b > a => Some(steps as f64 / (b - a)),
+        _ => None,
+    };
+    Ok((steps as f64 / wall, cpu))
+}
+
 /// Steps per second of one environment and of a `SyncVectorEnv`.
 fn bench_one(id: &str, steps: u64, num_envs: usize) -> anyhow::Result<serde_json::Value> {
     let mut env = registry::make(id, 0)?;
@@ -323,16 +345,17 @@ fn bench_one(id: &str, steps: u64, num_envs: usize) -> anyhow::Result<serde_json
         .map(|_| env.action_space().sample(&mut rng))
         .collect();
     env.reset(Some(0))?;
-    let t0 = Instant::now();
     let mut episodes = 0u64;
-    for i in 0..steps as usize {
-        let s = env.step(&actions[i % actions.len()])?;
-        if s.terminated || s.truncated {
-            env.reset(None)?;
-            episodes += 1;
+    let (single, single_cpu) = timed(steps, || {
+        for i in 0..steps as usize {
+            let s = env.step(&actions[i % actions.len()])?;
+            if s.terminated || s.truncated {
+                env.reset(None)?;
+                episodes += 1;
+            }
         }
-    }
-    let single = steps as f64 / t0.elapsed().as_secs_f64();
+        Ok(())
+    })?;
 
     let mut venv = SyncVectorEnv::make(id, num_envs, 0)?;
     venv.reset(Some(0))?;
@@ -344,18 +367,22 @@ fn bench_one(id: &str, steps: u64, num_envs: usize) -> anyhow::Result<serde_json
         })
         .collect();
     let rounds = (steps / num_envs as u64).max(1);
-    let t0 = Instant::now();
-    for i in 0..rounds as usize {
-        venv.step(&batches[i % batches.len()])?;
-    }
-    let vector = (rounds * num_envs as u64) as f64 / t0.elapsed().as_secs_f64();
+    let (vector, vector_cpu) = timed(rounds * num_envs as u64, || {
+        for i in 0..rounds as usize {
+            venv.step(&batches[i % batches.len()])?;
+        }
+        Ok(())
+    })?;
     Ok(serde_json::json!({
         "env": id,
         "steps": steps,
         "episodes": episodes,
         "single_steps_per_s": single.round(),
+        "single_steps_per_cpu_s": single_cpu.map(f64::round),
         "vector_num_envs": num_envs,
         "vector_steps_per_s": vector.round(),
+        "vector_steps_per_cpu_s": vector_cpu.map(f64::round),
+        "gymnasium_cartpole_steps_per_s_reference": 165000,
     }))
 }
 

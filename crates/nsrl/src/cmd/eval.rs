@@ -1,12 +1,78 @@
-//! `nsrl eval` (owner: detection/eval).
-use clap::Subcommand;
+//! `nsrl eval f1`: scores detections against true change points (SPEC §5:
+//! a detection in [c − pre, c + tolerance] of an unmatched change is a hit)
+//! and prints precision, recall, F1, delays and false alarms as JSON.
+
+use anyhow::{bail, Result};
+use clap::{Args, Subcommand};
+use nsrl_eval::matching::{score, DetectionScore};
+use serde_json::json;
+
 /// Evaluation commands.
 #[derive(Subcommand, Debug)]
 pub enum EvalCmd {
-    /// F1.
-    F1,
+    /// Precision, recall, F1 and delays of detections against true changes.
+    F1(F1Args),
 }
+
+/// `nsrl eval f1` arguments.
+#[derive(Args, Debug)]
+pub struct F1Args {
+    /// Detection times, comma separated (may be empty: "").
+    #[arg(long, allow_hyphen_values = true)]
+    detections: String,
+    /// True change times, comma separated.
+    #[arg(long, allow_hyphen_values = true)]
+    truth: String,
+    /// A detection up to this many steps after a change is a hit (≥ 0).
+    #[arg(long, default_value_t = 5)]
+    tolerance: i64,
+    /// A detection up to this many steps before a change is a hit (≥ 0).
+    #[arg(long, default_value_t = 0)]
+    pre: i64,
+}
+
+/// Parses a comma-separated list of integers (empty string = none).
+pub(crate) fn parse_times(flag: &str, s: &str) -> Result<Vec<i64>> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|p| !p.is_empty())
+        .map(|p| {
+            p.parse::<i64>().map_err(|_| {
+                anyhow::anyhow!("{flag}: `{p}` is not an integer (expected e.g. 500,1000)")
+            })
+        })
+        .collect()
+}
+
+/// The JSON form of a score.
+pub(crate) fn score_json(s: &DetectionScore) -> serde_json::Value {
+    json!({
+        "precision": s.precision,
+        "recall": s.recall,
+        "f1": s.f1,
+        "delays": s.delays,
+        "mean_delay": s.mean_delay,
+        "false_alarms": s.false_alarms,
+        "true_positives": s.true_positives,
+        "missed": s.missed,
+    })
+}
+
 /// Runs an evaluation.
-pub fn run(_c: EvalCmd) -> anyhow::Result<()> {
-    anyhow::bail!("not built yet")
+pub fn run(c: EvalCmd) -> Result<()> {
+    match c {
+        EvalCmd::F1(a) => {
+            if a.tolerance < 0 {
+                bail!("--tolerance must be >= 0, got {}", a.tolerance);
+            }
+            if a.pre < 0 {
+                bail!("--pre must be >= 0, got {}", a.pre);
+            }
+            let det = parse_times("--detections", &a.detections)?;
+            let truth = parse_times("--truth", &a.truth)?;
+            let s = score(&det, &truth, a.pre, a.tolerance);
+            println!("{}", score_json(&s));
+            Ok(())
+        }
+    }
 }

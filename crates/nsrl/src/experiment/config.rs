@@ -481,3 +481,43 @@ impl ExperimentConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::presets;
+
+    #[test]
+    fn resolved_configs_round_trip_through_toml() {
+        for (n, _) in presets::PRESETS {
+            for e in presets::preset(n).unwrap().experiments {
+                let text = toml::to_string(&e).unwrap();
+                assert_eq!(ExperimentConfig::from_toml(&text).unwrap(), e, "{n}");
+            }
+        }
+    }
+
+    #[test]
+    fn misspelt_and_out_of_range_fields_are_named() {
+        let good =
+            "name = \"x\"\nenv = \"cartpole-ns\"\nepisodes = 100\nseeds = 2\nmethods = [\"ppo\"]\n";
+        ExperimentConfig::from_toml(good).unwrap();
+        let e = ExperimentConfig::from_toml(&good.replace("seeds", "sedes")).unwrap_err();
+        assert!(e.to_string().contains("sedes"), "{e}");
+        let e =
+            ExperimentConfig::from_toml(&format!("{good}[darl]\nmmd_alpha = 2.0\n")).unwrap_err();
+        assert!(
+            e.to_string().contains("darl.mmd_alpha") && e.to_string().contains("(0, 1)"),
+            "{e}"
+        );
+        let e =
+            ExperimentConfig::from_toml(&format!("{good}[ppo]\npreset = \"sb4\"\n")).unwrap_err();
+        assert!(
+            e.to_string().contains("ppo.preset") && e.to_string().contains("thesis"),
+            "{e}"
+        );
+        let e = ExperimentConfig::from_toml(&good.replace("[\"ppo\"]", "[\"ppo\", \"ppo\"]"))
+            .unwrap_err();
+        assert!(e.to_string().contains("at most once"), "{e}");
+    }
+}

@@ -42,10 +42,13 @@ impl EpisodeRecord {
     }
 }
 
+/// An episode's states and actions, being collected.
+type Partial = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// Keeps partial episodes between rollouts.
 #[derive(Debug, Clone, Default)]
 pub struct EpisodeSplitter {
-    partial: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>)>,
+    partial: Vec<Partial>,
     next_index: u64,
 }
 
@@ -63,9 +66,9 @@ impl EpisodeSplitter {
             self.partial.resize(n, (Vec::new(), Vec::new()));
         }
         let (od, ad) = (rollout.obs_dim, rollout.act_dim);
-        let mut finished: Vec<Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>)>> = vec![Vec::new(); n];
+        let mut finished: Vec<Vec<Partial>> = vec![Vec::new(); n];
         for t in 0..rollout.n_steps {
-            for e in 0..n {
+            for (e, done) in finished.iter_mut().enumerate() {
                 let i = t * n + e;
                 let s: Vec<f64> = rollout.obs[i * od..(i + 1) * od]
                     .iter()
@@ -78,7 +81,7 @@ impl EpisodeSplitter {
                 self.partial[e].0.push(s);
                 self.partial[e].1.push(a);
                 if rollout.terminated[i] || rollout.truncated[i] {
-                    finished[e].push(std::mem::take(&mut self.partial[e]));
+                    done.push(std::mem::take(&mut self.partial[e]));
                 }
             }
         }

@@ -162,29 +162,34 @@ fn notes(cfg: &ExperimentConfig) -> Vec<String> {
 mod tests {
     use super::*;
 
-    /// Speed probe (not a test of behaviour): `cargo test -p nsrl --lib -- --ignored probe --nocapture`.
+    /// Runs a preset without the binary (a tool, not a test):
+    /// `PROBE_PRESET=chapter3-cartpole PROBE_SEEDS=5 PROBE_OUT=runs/x cargo test -p nsrl --lib -- --ignored probe --nocapture`.
     #[test]
     #[ignore]
     fn probe() {
         nsrl_agents::single_threaded();
-        let m = std::env::var("PROBE_METHODS").unwrap_or("ppo".into());
-        let ep: u64 = std::env::var("PROBE_EPISODES")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(300);
-        let mut cfg = presets::base("probe", "cartpole-ns", &[]);
-        cfg.methods = m.split(',').map(|s| s.to_string()).collect();
-        cfg.seeds = 1;
-        cfg.episodes = ep;
-        let dir = std::env::temp_dir().join("nsrl-probe");
-        std::fs::remove_dir_all(&dir).ok();
-        let s = run_experiment(&cfg, &dir, 2, false).unwrap();
-        for m in &s.methods {
-            println!(
-                "{} f1 {:?} det {:?} steps/s {:.0} cum {:.0}",
-                m.method, m.f1.per_seed, m.detections, m.steps_per_s, m.cumulative_reward.mean
-            );
+        let var = |k: &str| std::env::var(k).ok();
+        let preset = var("PROBE_PRESET").unwrap_or("chapter3-cartpole".into());
+        let out = std::path::PathBuf::from(var("PROBE_OUT").unwrap_or("/tmp/nsrl-probe".into()));
+        for mut cfg in presets::preset(&preset).unwrap().experiments {
+            if let Some(s) = var("PROBE_SEEDS") {
+                cfg.seeds = s.parse().unwrap();
+            }
+            if let Some(e) = var("PROBE_EPISODES") {
+                cfg.episodes = e.parse().unwrap();
+            }
+            if let Some(m) = var("PROBE_METHODS") {
+                cfg.methods = m.split(',').map(String::from).collect();
+            }
+            let dir = out.join(&cfg.name);
+            let s = run_experiment(&cfg, &dir, 2, false).unwrap();
+            for m in &s.methods {
+                println!(
+                    "{} {} f1 {:?} det {:?} steps/s {:.0} cum {:.0}",
+                    s.name, m.method, m.f1.per_seed, m.detections, m.steps_per_s, m.cumulative_reward.mean
+                );
+            }
+            println!("{} wall {:.1}", s.name, s.wall_s);
         }
-        println!("wall {:.1}", s.wall_s);
     }
 }
