@@ -54,11 +54,13 @@ def _recompute_lunarlander(env):
     world = getattr(env, "world", None)
     if world is not None:
         world.gravity = (0.0, float(env.gravity))
-    # Wind indices are drawn in reset() only when wind was enabled then; a
-    # change that turns wind on mid-episode draws them now from the env's RNG.
+    # Wind indices are drawn in reset() only when wind was enabled then. A
+    # change that turns wind on mid-episode (a step-counted schedule) starts
+    # them at 0 until the next reset draws them; the env's RNG is not touched,
+    # so its stream stays Gymnasium's.
     if env.enable_wind and not hasattr(env, "wind_idx"):
-        env.wind_idx = env.np_random.integers(-9999, 9999)
-        env.torque_idx = env.np_random.integers(-9999, 9999)
+        env.wind_idx = 0
+        env.torque_idx = 0
 
 
 RECOMPUTE = {"CartPoleEnv": _recompute_cartpole, "LunarLander": _recompute_lunarlander}

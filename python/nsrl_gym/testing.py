@@ -6,6 +6,8 @@
   on the third step, reward = sum of the action, ``info = {"k": 1.5}``.
 * ``NsrlImage-v0``: only the image (``Box(0, 255, (2, 2, 3), uint8)``), action
   ``Discrete(4)`` added to it.
+* ``NsrlTuple-v0``: a ``Tuple`` observation, a ``MultiBinary(3)`` action,
+  truncated after every step.
 * ``NsrlFaulty-v0``: ``Discrete(3)`` actions: 0 steps normally, 1 hangs (sleeps
   an hour), 2 crashes the worker process (exit code 3); each says so on
   stderr first.
@@ -82,6 +84,26 @@ class ImageEnv(EchoEnv):
         return obs["img"], r, te, tr, info
 
 
+class TupleEnv(gym.Env):
+    """A ``Tuple(Discrete(2, start=1), Box(2))`` observation echoing a ``MultiBinary(3)`` action."""
+
+    def __init__(self):
+        self.observation_space = spaces.Tuple(
+            (spaces.Discrete(2, start=1), spaces.Box(-10.0, 10.0, (2,), np.float64))
+        )
+        self.action_space = spaces.MultiBinary(3)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return (1, np.array([0.25, -0.5])), {}
+
+    def step(self, action):
+        assert action.dtype == np.int8 and action.shape == (3,), action
+        bits = [int(b) for b in action]
+        return (1 + bits[0], np.array([float(bits[1]), float(bits[2])])), 0.0, False, True, {}
+
+
 gym.register(id="NsrlEcho-v0", entry_point=EchoEnv)
+gym.register(id="NsrlTuple-v0", entry_point=TupleEnv)
 gym.register(id="NsrlImage-v0", entry_point=ImageEnv)
 gym.register(id="NsrlFaulty-v0", entry_point=FaultyEnv)

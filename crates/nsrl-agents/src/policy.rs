@@ -23,9 +23,11 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use crate::conv::ThesisEncoder;
 use crate::error::{AgentError, Result};
 use crate::init::orthogonal;
 use crate::layout::{NetPart, ParamKind, ParamLayout};
+use candle_core::Module;
 
 /// Hidden-layer activation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -67,6 +69,31 @@ pub struct NetConfig {
     pub ortho_init: bool,
     /// Initial log standard deviation of a Gaussian policy, in [−5, 2].
     pub log_std_init: f32,
+    /// Image encoder in front of the actor and critic MLPs (shared by both):
+    /// `none`, or `thesis` for [`crate::conv::ThesisEncoder`] (4 conv 3×3,
+    /// 16 maps, stride 2, ReLU, linear head), which needs an `H × W × C` Box
+    /// observation space. Candle engine only.
+    #[serde(default)]
+    pub encoder: EncoderKind,
+    /// Width of the encoder's linear head (followed by the activation), in
+    /// 1..=4096; unused without an encoder.
+    #[serde(default = "default_encoder_features")]
+    pub encoder_features: usize,
+}
+
+fn default_encoder_features() -> usize {
+    64
+}
+
+/// Which image encoder a network has.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderKind {
+    /// Flat observations straight into the MLPs.
+    #[default]
+    None,
+    /// The thesis's conv encoder ([`crate::conv::ThesisEncoder`]).
+    Thesis,
 }
 
 impl Default for NetConfig {
@@ -76,6 +103,8 @@ impl Default for NetConfig {
             activation: Activation::Tanh,
             ortho_init: true,
             log_std_init: 0.0,
+            encoder: EncoderKind::None,
+            encoder_features: 64,
         }
     }
 }
@@ -83,11 +112,23 @@ impl Default for NetConfig {
 impl NetConfig {
     /// Checks every field; the error names the field (prefixed by `prefix`).
     pub fn check(&self, prefix: &str) -> Result<()> {
-        if self.hidden_sizes.is_empty() || self.hidden_sizes.len() > 8 {
+        let min_layers = if self.encoder == EncoderKind::None {
+            1
+        } else {
+            0
+        };
+        if self.hidden_sizes.len() < min_layers || self.hidden_sizes.len() > 8 {
             return Err(AgentError::config(
                 &format!("{prefix}hidden_sizes"),
                 format!("{:?}", self.hidden_sizes),
-                "1 to 8 layers",
+                "1 to 8 layers (0 to 8 with an encoder)",
+            ));
+        }
+        if !(1..=4096).contains(&self.encoder_features) {
+            return Err(AgentError::config(
+                &format!("{prefix}encoder_features"),
+                self.encoder_features,
+                "1..=4096",
             ));
         }
         if let Some(w) = self.hidden_sizes.iter().find(|&&w| w == 0 || w > 4096) {
@@ -192,6 +233,17 @@ pub struct Evaluated {
     pub value: Tensor,
 }
 
+/// What [`ActorCritic::act_batch`] returns, one entry per observation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActBatch {
+    /// Stored actions (index for a categorical, unclipped sample for a Gaussian).
+    pub actions: Vec<Vec<f32>>,
+    /// Their log-probabilities.
+    pub log_probs: Vec<f32>,
+    /// Critic values of the observations.
+    pub values: Vec<f32>,
+}
+
 /// An actor–critic network over a flat parameter vector.
 #[derive(Debug, Clone)]
 pub struct ActorCritic {
@@ -202,7 +254,33 @@ pub struct ActorCritic {
     actor: Vec<(usize, usize)>,
     critic: Vec<(usize, usize)>,
     log_std: Option<usize>,
+    encoder: Option<EncoderNet>,
     device: Device,
+}
+
+/// An image encoder whose candle variables mirror layout entries.
+#[derive(Debug, Clone)]
+struct EncoderNet {
+    enc: ThesisEncoder,
+    /// `(layout entry, the encoder's own variable)` in layout order.
+    vars: Vec<(usize, Var)>,
+    /// Observation shape `(h, w, c)` as the env stores it.
+    hwc: (usize, usize, usize),
+}
+
+/// Builds a thesis encoder for `H × W × C` images, its variables named and
+/// sorted (`conv1.bias`, `conv1.weight`, …, `head.weight`).
+fn thesis_encoder(
+    seed: u64,
+    hwc: (usize, usize, usize),
+    features: usize,
+) -> Result<(ThesisEncoder, Vec<(String, Var)>)> {
+    let (map, vb) = crate::conv::seeded_var_builder(seed, DType::F32, &Device::Cpu);
+    let enc = ThesisEncoder::new(vb, (hwc.2, hwc.0, hwc.1), features)?;
+    let data = map.data().lock().expect("the var map is not poisoned");
+    let mut vars: Vec<(String, Var)> = data.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    vars.sort_by(|a, b| a.0.cmp(&b.0));
+    Ok((enc, vars))
 }
 
 const HALF_LN_2PI: f32 = 0.918_938_5;
@@ -243,12 +321,52 @@ impl ActorCritic {
         };
         let action = ActionKind::from_space(act_space)?;
         let mut layout = ParamLayout::default();
+        let mut encoder = None;
+        let mut torso_dim = obs_dim;
+        if cfg.encoder == EncoderKind::Thesis {
+            let hwc = match obs_space.shape().as_slice() {
+                &[h, w, c] if h > 0 && w > 0 && c > 0 => (h, w, c),
+                other => {
+                    return Err(AgentError::UnsupportedSpace(format!(
+                        "the thesis encoder needs an H x W x C Box observation space, got shape {other:?}"
+                    )))
+                }
+            };
+            let (enc, named) = thesis_encoder(0, hwc, cfg.encoder_features)?;
+            let vars = named
+                .into_iter()
+                .map(|(name, var)| {
+                    let kind = if name.ends_with("bias") {
+                        ParamKind::Bias
+                    } else {
+                        ParamKind::Weight
+                    };
+                    let layer = name
+                        .trim_start_matches("conv")
+                        .split('.')
+                        .next()
+                        .and_then(|d| d.parse::<usize>().ok())
+                        .map_or(ThesisEncoder::LAYERS, |d| d - 1);
+                    let shape = var.as_tensor().dims().to_vec();
+                    let i = layout.push(
+                        format!("encoder.{name}"),
+                        shape,
+                        NetPart::Actor,
+                        kind,
+                        layer,
+                    );
+                    (i, var)
+                })
+                .collect();
+            encoder = Some(EncoderNet { enc, vars, hwc });
+            torso_dim = cfg.encoder_features;
+        }
         let build = |part: NetPart, out_dim: usize, layout: &mut ParamLayout| {
             let prefix = match part {
                 NetPart::Actor => "actor",
                 NetPart::Critic => "critic",
             };
-            let mut dims = vec![obs_dim];
+            let mut dims = vec![torso_dim];
             dims.extend(&cfg.hidden_sizes);
             dims.push(out_dim);
             (0..dims.len() - 1)
@@ -291,8 +409,15 @@ impl ActorCritic {
             actor,
             critic,
             log_std,
+            encoder,
             device: Device::Cpu,
         })
+    }
+
+    /// Whether the network has an image encoder (then only the candle
+    /// engine computes its gradients).
+    pub fn has_encoder(&self) -> bool {
+        self.encoder.is_some()
     }
 
     /// The flat parameter layout.
@@ -373,6 +498,23 @@ impl ActorCritic {
                 .slice_mut(&mut theta)
                 .fill(self.cfg.log_std_init);
         }
+        if let Some(e) = &self.encoder {
+            // The conv engineer's seeded initialisation (PyTorch's defaults),
+            // seeded from this RNG.
+            let seed: u64 = rng.random();
+            let (_, named) = thesis_encoder(seed, e.hwc, self.cfg.encoder_features)
+                .expect("an encoder that was built once builds again");
+            for ((i, _), (_, var)) in e.vars.iter().zip(named) {
+                let v = var
+                    .as_tensor()
+                    .flatten_all()
+                    .and_then(|t| t.to_vec1::<f32>())
+                    .expect("f32 encoder variables");
+                self.layout.entries[*i]
+                    .slice_mut(&mut theta)
+                    .copy_from_slice(&v);
+            }
+        }
         theta
     }
 
@@ -413,6 +555,7 @@ impl ActorCritic {
 
     /// Samples an action for one observation (or takes the mode when
     /// `deterministic`); returns `(stored action, log-prob)`.
+    /// (MLP networks only: plain `f32` path; see [`ActorCritic::act_batch`].)
     pub fn act<R: Rng + ?Sized>(
         &self,
         theta: &[f32],
@@ -421,6 +564,81 @@ impl ActorCritic {
         rng: &mut R,
     ) -> (Vec<f32>, f32) {
         let out = self.actor_output(theta, obs);
+        self.sample(theta, &out, deterministic, rng)
+    }
+
+    /// Actions, log-probabilities and values for `n` observations
+    /// (`obs`: `[n · obs_dim]`): the plain path for MLPs (same numbers and
+    /// RNG draws as [`ActorCritic::act`] per observation), candle for
+    /// networks with an encoder.
+    pub fn act_batch<R: Rng + ?Sized>(
+        &self,
+        theta: &[f32],
+        obs: &[f32],
+        n: usize,
+        deterministic: bool,
+        rng: &mut R,
+    ) -> Result<ActBatch> {
+        let od = self.obs_dim;
+        let (mut acts, mut logps, mut values) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        if self.encoder.is_none() {
+            for o in obs.chunks_exact(od).take(n) {
+                let (a, lp) = self.act(theta, o, deterministic, rng);
+                acts.push(a);
+                logps.push(lp);
+                values.push(self.value(theta, o));
+            }
+        } else {
+            let vars = self.vars(theta)?;
+            let feats = self.torso(&self.obs_tensor(obs, n)?)?;
+            let out = self.mlp(&vars, &self.actor, &feats)?.to_vec2::<f32>()?;
+            values = self
+                .mlp(&vars, &self.critic, &feats)?
+                .squeeze(1)?
+                .to_vec1::<f32>()?;
+            for row in &out {
+                let (a, lp) = self.sample(theta, row, deterministic, rng);
+                acts.push(a);
+                logps.push(lp);
+            }
+        }
+        Ok(ActBatch {
+            actions: acts,
+            log_probs: logps,
+            values,
+        })
+    }
+
+    /// Critic values of `n` observations (`[n · obs_dim]`).
+    pub fn value_batch(&self, theta: &[f32], obs: &[f32], n: usize) -> Result<Vec<f32>> {
+        if self.encoder.is_none() {
+            return Ok(obs
+                .chunks_exact(self.obs_dim)
+                .take(n)
+                .map(|o| self.value(theta, o))
+                .collect());
+        }
+        let vars = self.vars(theta)?;
+        let feats = self.torso(&self.obs_tensor(obs, n)?)?;
+        Ok(self
+            .mlp(&vars, &self.critic, &feats)?
+            .squeeze(1)?
+            .to_vec1::<f32>()?)
+    }
+
+    /// Samples (or takes the mode of) the action distribution with raw actor
+    /// output `out`; returns `(stored action, log-prob)`.
+    fn sample<R: Rng + ?Sized>(
+        &self,
+        theta: &[f32],
+        out: &[f32],
+        deterministic: bool,
+        rng: &mut R,
+    ) -> (Vec<f32>, f32) {
         match &self.action {
             ActionKind::Categorical { .. } => {
                 let m = out.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
@@ -471,8 +689,12 @@ impl ActorCritic {
     }
 
     /// Candle variables for every entry of `theta` (in layout order).
+    ///
+    /// With an encoder, its entries are the encoder's own variables, set to
+    /// `theta`'s values (so build one graph at a time from one network).
     pub fn vars(&self, theta: &[f32]) -> Result<Vec<Var>> {
-        self.layout
+        let mut vars = self
+            .layout
             .entries
             .iter()
             .map(|e| {
@@ -482,7 +704,32 @@ impl ActorCritic {
                     &self.device,
                 )?)
             })
-            .collect()
+            .collect::<Result<Vec<_>>>()?;
+        if let Some(enc) = &self.encoder {
+            for (i, var) in &enc.vars {
+                var.set(vars[*i].as_tensor())?;
+                vars[*i] = var.clone();
+            }
+        }
+        Ok(vars)
+    }
+
+    /// The features the actor and critic MLPs read: the observations
+    /// themselves, or the encoder's activated output (`[B, features]`).
+    /// Call after [`ActorCritic::vars`] (which loads the encoder's weights).
+    pub fn torso(&self, obs: &Tensor) -> Result<Tensor> {
+        match &self.encoder {
+            None => Ok(obs.clone()),
+            Some(e) => {
+                let (h, w, c) = e.hwc;
+                let b = obs.dim(0)?;
+                let x = obs
+                    .reshape((b, h, w, c))?
+                    .permute((0, 3, 1, 2))?
+                    .contiguous()?;
+                Ok(self.cfg.activation.apply(&e.enc.forward(&x)?)?)
+            }
+        }
     }
 
     fn mlp(&self, vars: &[Var], layers: &[(usize, usize)], x: &Tensor) -> Result<Tensor> {
@@ -501,12 +748,14 @@ impl ActorCritic {
     /// The actor's raw output `[B, out]` (logits or Gaussian mean) as a
     /// candle graph, for adapters that add loss terms on the policy.
     pub fn actor_forward(&self, vars: &[Var], obs: &Tensor) -> Result<Tensor> {
-        self.mlp(vars, &self.actor, obs)
+        self.mlp(vars, &self.actor, &self.torso(obs)?)
     }
 
     /// The critic's values `[B]` as a candle graph.
     pub fn critic_forward(&self, vars: &[Var], obs: &Tensor) -> Result<Tensor> {
-        Ok(self.mlp(vars, &self.critic, obs)?.squeeze(1)?)
+        Ok(self
+            .mlp(vars, &self.critic, &self.torso(obs)?)?
+            .squeeze(1)?)
     }
 
     /// Log-probabilities, entropies and values of a batch as a candle graph.
@@ -514,7 +763,8 @@ impl ActorCritic {
     /// `obs`: `[B, obs_dim]` f32. `actions`: `[B, 1]` u32 indices for a
     /// categorical, `[B, dim]` f32 for a Gaussian.
     pub fn evaluate(&self, vars: &[Var], obs: &Tensor, actions: &Tensor) -> Result<Evaluated> {
-        let out = self.actor_forward(vars, obs)?;
+        let feats = self.torso(obs)?;
+        let out = self.mlp(vars, &self.actor, &feats)?;
         let (log_prob, entropy) = match &self.action {
             ActionKind::Categorical { .. } => {
                 let logp_all = candle_nn::ops::log_softmax(&out, 1)?;
@@ -533,7 +783,7 @@ impl ActorCritic {
                 (log_prob, entropy)
             }
         };
-        let value = self.critic_forward(vars, obs)?;
+        let value = self.mlp(vars, &self.critic, &feats)?.squeeze(1)?;
         Ok(Evaluated {
             log_prob,
             entropy,

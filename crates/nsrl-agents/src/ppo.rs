@@ -334,7 +334,7 @@ impl PpoLoss {
             });
         }
         let adds = hook.as_ref().is_some_and(|h| h.adds_loss());
-        if self.engine == GradEngine::Fused && !adds {
+        if self.engine == GradEngine::Fused && !adds && !self.net.has_encoder() {
             return Ok(self.fused(theta, mb));
         }
         let dev = self.net.device();
@@ -725,18 +725,17 @@ impl Ppo {
         for _ in 0..t_max {
             let cur = self.obs.take().expect("observations are set above");
             env_actions.clear();
-            for e in 0..n {
-                let o = &cur[e * od..(e + 1) * od];
-                let net = self.loss.net();
-                let (a, lp) = net.act(&self.theta, o, false, &mut self.rng);
-                r.values.push(net.value(&self.theta, o));
-                r.log_probs.push(lp);
-                env_actions.push(net.action_kind().to_env_action(&a));
-                r.actions.extend_from_slice(&a);
+            let net = self.loss.net();
+            let out = net.act_batch(&self.theta, &cur, n, false, &mut self.rng)?;
+            for (e, a) in out.actions.iter().enumerate() {
+                env_actions.push(net.action_kind().to_env_action(a));
+                r.actions.extend_from_slice(a);
                 if self.record_states {
-                    self.ep_states[e].extend_from_slice(o);
+                    self.ep_states[e].extend_from_slice(&cur[e * od..(e + 1) * od]);
                 }
             }
+            r.log_probs.extend_from_slice(&out.log_probs);
+            r.values.extend_from_slice(&out.values);
             r.obs.extend_from_slice(&cur);
             let step = envs.step(&env_actions)?;
             self.env_steps += n as u64;
@@ -748,7 +747,7 @@ impl Ppo {
                 let fv = match (&step.final_obs[e], step.truncated[e] && !step.terminated[e]) {
                     (Some(fo), true) => {
                         check_len(fo, od)?;
-                        self.loss.net().value(&self.theta, fo)
+                        self.loss.net().value_batch(&self.theta, fo, 1)?[0]
                     }
                     _ => 0.0,
                 };
@@ -800,10 +799,11 @@ impl Ppo {
 
     /// The action for one observation: sampled, or the mode when
     /// `deterministic`. Uses (and advances) the learner's RNG when sampling.
-    pub fn act(&mut self, obs: &[f32], deterministic: bool) -> nsrl_envs::Action {
+    pub fn act(&mut self, obs: &[f32], deterministic: bool) -> Result<nsrl_envs::Action> {
         let net = self.loss.net();
-        let (a, _) = net.act(&self.theta, obs, deterministic, &mut self.rng);
-        net.action_kind().to_env_action(&a)
+        check_len(obs, net.obs_dim())?;
+        let out = net.act_batch(&self.theta, obs, 1, deterministic, &mut self.rng)?;
+        Ok(net.action_kind().to_env_action(&out.actions[0]))
     }
 
     /// The loss and flat gradient of the current parameters on `mb`

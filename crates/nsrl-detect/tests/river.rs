@@ -10,7 +10,10 @@
 use nsrl_detect::detectors::{adwin::AdwinConfig, page_hinkley::PageHinkleyConfig};
 use serde_json::Value;
 
-fn streams() -> Vec<(String, Vec<f64>, Vec<u64>, Vec<u64>)> {
+/// (name, values, Page-Hinkley alarms, ADWIN alarms).
+type Stream = (String, Vec<f64>, Vec<u64>, Vec<u64>);
+
+fn streams() -> Vec<Stream> {
     let s = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/data/river_streams.json"

@@ -288,7 +288,11 @@ mod tests {
                 });
             }
             self.t += 1;
-            let x = if self.flaw == "leaves its space" { 5.0 } else { 0.5 };
+            let x = if self.flaw == "leaves its space" {
+                5.0
+            } else {
+                0.5
+            };
             Ok(Step {
                 obs: vec![x],
                 reward: 1.0,

@@ -155,16 +155,21 @@ fn unknown(id: &str) -> EnvError {
     }
 }
 
-/// The unwrapped native environment and its Gymnasium time limit.
-fn native_base(id: &str, seed: u64) -> Option<(Box<dyn Env>, u64)> {
+/// The native environment inside its time limit (Gymnasium's, unless
+/// `limit` replaces it). Concrete `TimeLimit<Env>` types, so the wrapper's
+/// step inlines the environment's.
+fn native(id: &str, seed: u64, limit: Option<u64>) -> Option<Box<dyn Env>> {
+    let lim = |default: u64| limit.unwrap_or(default);
     Some(match id {
         "cartpole" | "cartpole-ns" | "cartpole-ns-3" | "cartpole-ns-5" | "cartpole-ns-10" => {
-            (Box::new(CartPole::new(seed)), 500)
+            Box::new(TimeLimit::new(CartPole::new(seed), lim(500)))
         }
-        "acrobot" => (Box::new(Acrobot::new(seed)), 500),
-        "mountaincar" => (Box::new(MountainCar::new(seed)), 200),
-        "mountaincar-continuous" => (Box::new(ContinuousMountainCar::new(seed)), 999),
-        "pendulum" => (Box::new(Pendulum::new(seed)), 200),
+        "acrobot" => Box::new(TimeLimit::new(Acrobot::new(seed), lim(500))),
+        "mountaincar" => Box::new(TimeLimit::new(MountainCar::new(seed), lim(200))),
+        "mountaincar-continuous" => {
+            Box::new(TimeLimit::new(ContinuousMountainCar::new(seed), lim(999)))
+        }
+        "pendulum" => Box::new(TimeLimit::new(Pendulum::new(seed), lim(200))),
         _ => return None,
     })
 }
@@ -187,10 +192,9 @@ pub fn make_with(id: &str, seed: u64, overrides: &EnvOverrides) -> Result<Box<dy
             };
             (env, overrides.schedule.clone())
         } else {
-            let (base, limit) = native_base(id, seed).ok_or_else(|| unknown(id))?;
-            let limit = overrides.max_episode_steps.unwrap_or(limit);
+            let env = native(id, seed, overrides.max_episode_steps).ok_or_else(|| unknown(id))?;
             let schedule = overrides.schedule.clone().or_else(|| preset_schedule(id));
-            (Box::new(TimeLimit::new(base, limit)), schedule)
+            (env, schedule)
         };
     if let Some(s) = schedule {
         env = Box::new(ScheduledEnv::new(env, s)?.with_id(id));

@@ -386,3 +386,26 @@ fn killing_one_worker_of_a_vector_env_stops_the_rollout_with_its_name() {
     assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
     assert!(e.contains("gym worker 1") && e.contains("exited"), "{e}");
 }
+
+#[test]
+fn tuple_observations_and_multibinary_actions() {
+    let mut env = GymEnv::new(&cfg("nsrl_gym.testing:NsrlTuple-v0"), 0).unwrap();
+    // Tuple(Discrete(2, start=1), Box(2)): gymnasium.spaces.flatten one-hots
+    // the Discrete part relative to its start, then appends the box.
+    assert_eq!(env.observation_space().flat_dim(), 4);
+    assert_eq!(
+        env.action_space(),
+        &Space::MultiDiscrete {
+            nvec: vec![2, 2, 2]
+        }
+    );
+    let (obs, _) = env.reset(None).unwrap();
+    assert_eq!(obs, vec![1.0, 0.0, 0.25, -0.5]);
+    let s = env.step(&Action::MultiDiscrete(vec![1, 0, 1])).unwrap();
+    // Hand calculation: value 1 + 1 = 2 -> one-hot [0, 1]; box [0, 1].
+    assert_eq!(s.obs, vec![0.0, 1.0, 0.0, 1.0]);
+    assert!(
+        s.truncated && !s.terminated,
+        "Gymnasium's truncated flag, not terminated"
+    );
+}

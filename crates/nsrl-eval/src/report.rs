@@ -24,7 +24,6 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
-use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Errors while writing a report.
 #[derive(Debug, thiserror::Error)]
@@ -81,6 +80,8 @@ pub struct MethodReport {
     pub mean_return_after_first_change: f64,
     /// Whether the method ran in oracle mode (true change points given).
     pub oracle: bool,
+    /// Mean env steps per second per run (learning included).
+    pub steps_per_s: f64,
     /// The thesis's F1 for this method on this experiment, if it reports one.
     pub thesis_f1: Option<f64>,
     /// The thesis's detected points, if it reports them (e.g. `{508, 1021}`).
@@ -108,23 +109,15 @@ pub struct ReportInput {
     pub notes: Vec<String>,
 }
 
-/// Mean and 95 % half-width (Student-t, n − 1 degrees of freedom) of a
-/// sample; the half-width is 0 for fewer than two values, and both are NaN
-/// for none.
+/// Mean and 95 % half-width (Student-t, n − 1 degrees of freedom, from
+/// [`crate::reward::mean_ci`]) of a sample; the half-width is 0 for fewer
+/// than two values, and both are NaN for none.
 pub fn mean_ci95(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
+    let ci = crate::reward::mean_ci(xs, 0.95);
+    if ci.n < 2 {
+        return (ci.mean, if ci.n == 0 { f64::NAN } else { 0.0 });
     }
-    let mean = xs.iter().sum::<f64>() / n as f64;
-    if n < 2 {
-        return (mean, 0.0);
-    }
-    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64)
-        .map(|d| d.inverse_cdf(0.975))
-        .unwrap_or(1.96);
-    (mean, t * (var / n as f64).sqrt())
+    (ci.mean, ci.upper - ci.mean)
 }
 
 /// Trailing moving average with window `w` (shorter at the start).
@@ -453,16 +446,29 @@ pub fn markdown(input: &ReportInput) -> String {
     }
     s.push_str("\n## Reward\n\n");
     s.push_str(
-        "| method | cumulative reward (mean ± 95 %) | mean return after the first change |\n|---|---|---|\n",
+        "| method | cumulative reward (mean ± 95 %) | vs ppo | mean return after the first change | env steps/s per run |\n|---|---|---|---|---|\n",
     );
+    let ppo = input
+        .methods
+        .iter()
+        .find(|m| m.name == "ppo")
+        .map(|m| m.cumulative_reward_mean);
     for m in &input.methods {
+        let vs = match ppo {
+            Some(p) if p != 0.0 && m.name != "ppo" => {
+                format!("{:+.1} %", 100.0 * (m.cumulative_reward_mean - p) / p)
+            }
+            _ => "–".into(),
+        };
         let _ = writeln!(
             s,
-            "| {} | {} ± {} | {} |",
+            "| {} | {} ± {} | {} | {} | {} |",
             m.name,
             fmt_num(m.cumulative_reward_mean, 0),
             fmt_num(m.cumulative_reward_ci95, 0),
-            fmt_num(m.mean_return_after_first_change, 1)
+            vs,
+            fmt_num(m.mean_return_after_first_change, 1),
+            fmt_num(m.steps_per_s, 0)
         );
     }
     s.push_str("\n![episode return](rewards.png)\n\n![detections](detections.png)\n");
@@ -545,6 +551,7 @@ mod tests {
             cumulative_reward_ci95: 10.0,
             mean_return_after_first_change: 40.0,
             oracle: false,
+            steps_per_s: 1000.0,
             thesis_f1: Some(1.0),
             thesis_detected: Some("{508, 1021}".into()),
         };

@@ -83,7 +83,9 @@ impl Geom {
     }
     /// Samples per chunk: enough that one gemm sees at least ~512 columns.
     fn chunk(&self, batch: usize) -> usize {
-        4096usize.div_ceil(self.grid().max(1)).clamp(1, batch.max(1))
+        4096usize
+            .div_ceil(self.grid().max(1))
+            .clamp(1, batch.max(1))
     }
 }
 

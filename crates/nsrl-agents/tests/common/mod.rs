@@ -52,3 +52,80 @@ impl Env for CountEnv {
         })
     }
 }
+
+/// A `size × size × 1` image whose left or right half (drawn at random each
+/// step) is bright (1.0; the other half 0.0) with one extra bright pixel at
+/// a random place; action 0 (left) or 1 (right) earns 1 when it names the
+/// bright half, 0 otherwise. Episodes last 10 steps, so a
+/// random policy averages 5 and a perfect one 10.
+pub struct SideEnv {
+    size: usize,
+    side: usize,
+    t: u64,
+    rng: rand_chacha::ChaCha8Rng,
+    obs_space: Space,
+    act_space: Space,
+}
+
+impl SideEnv {
+    pub fn new(size: usize, seed: u64) -> Self {
+        use rand::SeedableRng;
+        SideEnv {
+            size,
+            side: 0,
+            t: 0,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            obs_space: Space::box_uniform(0.0, 1.0, vec![size, size, 1]),
+            act_space: Space::discrete(2),
+        }
+    }
+
+    fn draw(&mut self) -> Vec<f32> {
+        use rand::Rng;
+        self.side = self.rng.random_range(0..2);
+        let half = self.size / 2;
+        let row = self.rng.random_range(0..self.size);
+        let mut img = vec![0f32; self.size * self.size];
+        for r in 0..self.size {
+            for c in self.side * half..(self.side + 1) * half {
+                img[r * self.size + c] = 1.0;
+            }
+        }
+        img[row * self.size + self.rng.random_range(0..self.size)] = 1.0;
+        img
+    }
+}
+
+impl Env for SideEnv {
+    fn id(&self) -> &str {
+        "side"
+    }
+    fn observation_space(&self) -> &Space {
+        &self.obs_space
+    }
+    fn action_space(&self) -> &Space {
+        &self.act_space
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
+        use rand::SeedableRng;
+        if let Some(s) = seed {
+            self.rng = rand_chacha::ChaCha8Rng::seed_from_u64(s);
+        }
+        self.t = 0;
+        Ok((self.draw(), Info::default()))
+    }
+    fn step(&mut self, a: &Action) -> Result<Step, EnvError> {
+        let reward = match a {
+            Action::Discrete(i) if *i as usize == self.side => 1.0,
+            _ => 0.0,
+        };
+        self.t += 1;
+        Ok(Step {
+            obs: self.draw(),
+            reward,
+            terminated: false,
+            truncated: self.t >= 10,
+            info: Info::default(),
+        })
+    }
+}

@@ -207,7 +207,9 @@ impl Adwin {
         let mut change = false;
         self.tick += 1;
         let l = self.cfg.min_window_length as f64;
-        if self.tick % self.cfg.clock as u64 == 0 && self.width > self.cfg.grace_period as f64 {
+        if self.tick.is_multiple_of(self.cfg.clock as u64)
+            && self.width > self.cfg.grace_period as f64
+        {
             let mut reduce = true;
             while reduce {
                 reduce = false;

@@ -13,8 +13,8 @@
 //! are rounding noise). The score is log₁₀ q = max_d log₁₀ q_d.
 //!
 //! Rules (`rule`):
-//! * `f-test` (default; the study's best general rule): p_d = P(F(n_e, n − p)
-//!   > q_d); p = min_d p_d × dims (Bonferroni over dimensions); alarm when
+//! * `f-test` (default; the study's best general rule):
+//!   p_d = P(F(n_e, n − p) > q_d); p = min_d p_d × dims (Bonferroni over dimensions); alarm when
 //!   p < α / `bonferroni_n` (Bonferroni over a run of that many episodes)
 //!   **and** q > `min_q` (minimum effect) **and**, with `empirical_null`,
 //!   log₁₀ q above every reference episode's leave-one-episode-out log₁₀ q.
@@ -31,7 +31,19 @@
 //! The model is pluggable ([`DynamicsModel`]); [`LinearModel`] is online
 //! least squares of s′ − s (or s′) on (s, a, 1) from per-episode sufficient
 //! statistics (so leave-one-episode-out fits are exact and cheap), solved by
-//! Cholesky with a tiny relative ridge.
+//! Cholesky with a tiny relative ridge. `features = quadratic` adds all
+//! second-order products; on the CartPole test (`tests/cartpole_dynamics.rs`)
+//! it was worse (false alarms in the first episodes, when 300 transitions
+//! barely determine 21 coefficients per output), so `linear` is the default.
+//!
+//! Measured on that test (Table 3.1 schedule, changes at episodes 50 and 100,
+//! a noisy linear controller, 3 seeds): both rules alarm exactly at 50 and
+//! 100 and never on a stationary control (stationary log₁₀ q ≤ 0.54); an
+//! abrupt switch of the controller's gains (physics unchanged) makes the
+//! F-test rule alarm once, 0–4 episodes later (the new states expose the
+//! linear model's misfit, q > 10), while log₁₀ q > 4 stays quiet. On
+//! noise-free physics the threshold rule is the safer one; on noisy
+//! transitions only the F-test rule works (`tests/streams.rs`).
 //!
 //! ```
 //! use nsrl_detect::detectors::dynamics_residual::{DynamicsResidualConfig, Transition};
@@ -114,6 +126,17 @@ pub enum Target {
     Delta,
     /// s′.
     Next,
+}
+
+/// The regressors of the least-squares model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Features {
+    /// (s, a, 1).
+    Linear,
+    /// (s, a, all products u_i u_j for i ≤ j of u = (s, a), 1): second-order
+    /// terms absorb much of a smooth system's misfit.
+    Quadratic,
 }
 
 /// Sufficient statistics of least squares: XᵀX (p × p), XᵀY (p × d), Σy²
@@ -202,6 +225,7 @@ fn chol_solve(a: &[f64], c: &[f64], p: usize, d: usize, ridge: f64) -> Option<Ve
 pub struct LinearModel {
     state_dim: usize,
     action_dim: usize,
+    features: Features,
     target: Target,
     ridge: f64,
     episodes: VecDeque<Suff>,
@@ -210,12 +234,24 @@ pub struct LinearModel {
 }
 
 impl LinearModel {
-    /// A model for the given dimensions, target and relative ridge.
-    pub fn new(state_dim: usize, action_dim: usize, target: Target, ridge: f64) -> Self {
-        let p = state_dim + action_dim + 1;
+    /// A model for the given dimensions, regressors, target and relative
+    /// ridge.
+    pub fn new(
+        state_dim: usize,
+        action_dim: usize,
+        features: Features,
+        target: Target,
+        ridge: f64,
+    ) -> Self {
+        let u = state_dim + action_dim;
+        let p = match features {
+            Features::Linear => u + 1,
+            Features::Quadratic => u + u * (u + 1) / 2 + 1,
+        };
         Self {
             state_dim,
             action_dim,
+            features,
             target,
             ridge,
             episodes: VecDeque::new(),
@@ -225,13 +261,25 @@ impl LinearModel {
     }
 
     fn p(&self) -> usize {
-        self.state_dim + self.action_dim + 1
+        let u = self.state_dim + self.action_dim;
+        match self.features {
+            Features::Linear => u + 1,
+            Features::Quadratic => u + u * (u + 1) / 2 + 1,
+        }
     }
 
     fn features(&self, t: &Transition, x: &mut Vec<f64>, y: &mut Vec<f64>) {
         x.clear();
         x.extend_from_slice(&t.s);
         x.extend_from_slice(&t.a);
+        if self.features == Features::Quadratic {
+            let u = self.state_dim + self.action_dim;
+            for i in 0..u {
+                for j in i..u {
+                    x.push(x[i] * x[j]);
+                }
+            }
+        }
         x.push(1.0);
         y.clear();
         match self.target {
@@ -240,6 +288,7 @@ impl LinearModel {
         }
     }
 
+    #[allow(clippy::needless_range_loop)] // index loops mirror the matrix algebra
     fn suff(&self, ep: &[Transition]) -> Suff {
         let (p, d) = (self.p(), self.state_dim);
         let mut s = Suff::zeros(p, d);
@@ -398,6 +447,8 @@ pub struct DynamicsResidualConfig {
     pub action_dim: usize,
     /// `delta` (s′ − s) or `next` (s′).
     pub target: Target,
+    /// Regressors of the built-in model: `linear` or `quadratic`.
+    pub features: Features,
     /// `f-test` or `threshold`.
     pub rule: ResidualRule,
     /// `f-test`: significance level α in (0, 1).
@@ -429,6 +480,7 @@ impl Default for DynamicsResidualConfig {
             state_dim: 0,
             action_dim: 1,
             target: Target::Delta,
+            features: Features::Linear,
             rule: ResidualRule::FTest,
             alpha: 0.05,
             bonferroni_n: 1000,
@@ -493,6 +545,7 @@ impl DynamicsResidualConfig {
             Box::new(LinearModel::new(
                 self.state_dim,
                 self.action_dim,
+                self.features,
                 self.target,
                 self.ridge,
             )) as Box<dyn DynamicsModel>
@@ -611,7 +664,7 @@ impl DynamicsResidual {
         let w = rows.first().map_or(0, |r| r.len());
         if self.model.is_none() {
             let ad = self.cfg.action_dim;
-            if w <= ad || (w - ad) % 2 != 0 {
+            if w <= ad || !(w - ad).is_multiple_of(2) {
                 return Err(DetectError::Input(format!(
                     "dynamics-residual: rows of {w} data columns cannot be s…, a…, s′… with action_dim {ad}; set state_dim and action_dim"
                 )));
@@ -620,6 +673,7 @@ impl DynamicsResidual {
             self.model = Some(Box::new(LinearModel::new(
                 sd,
                 ad,
+                self.cfg.features,
                 self.cfg.target,
                 self.cfg.ridge,
             )));

@@ -5,6 +5,9 @@
 use crate::error::{DetectError, Result};
 use std::collections::VecDeque;
 
+/// The reference (older) and recent halves of the window.
+pub(crate) type Halves = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 #[derive(Debug, Clone)]
 pub(crate) struct TwoWindow {
     w: usize,
@@ -26,11 +29,7 @@ impl TwoWindow {
     }
 
     /// Adds a row; returns (reference, recent) when a test is due.
-    pub(crate) fn push(
-        &mut self,
-        id: &str,
-        x: &[f64],
-    ) -> Result<Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>> {
+    pub(crate) fn push(&mut self, id: &str, x: &[f64]) -> Result<Option<Halves>> {
         let d = *self.dim.get_or_insert(x.len());
         if x.len() != d || d == 0 || x.iter().any(|v| !v.is_finite()) {
             return Err(DetectError::Input(format!(

@@ -156,6 +156,7 @@ impl Bocpd {
     }
 
     /// Feeds one point (length `dim`).
+    #[allow(clippy::needless_range_loop)] // r indexes several parallel arrays
     pub fn update(&mut self, x: &[f64]) {
         assert_eq!(x.len(), self.dim, "BOCPD point has the wrong dimension");
         let n = self.log_r.len();

@@ -122,8 +122,7 @@ impl Acrobot {
         let (i1, i2) = (moi, moi);
         let a = s[4];
         let (theta1, theta2, dtheta1, dtheta2) = (s[0], s[1], s[2], s[3]);
-        let d1 =
-            m1 * lc1_sq + m2 * (l1_sq + lc2_sq + 2.0 * l1 * lc2 * theta2.cos()) + i1 + i2;
+        let d1 = m1 * lc1_sq + m2 * (l1_sq + lc2_sq + 2.0 * l1 * lc2 * theta2.cos()) + i1 + i2;
         let d2 = m2 * (lc2_sq + l1 * lc2 * theta2.cos()) + i2;
         let phi2 = m2 * lc2 * g * (theta1 + theta2 - PI / 2.0).cos();
         let phi1 = -m2 * l1 * lc2 * pow2(dtheta2) * theta2.sin()

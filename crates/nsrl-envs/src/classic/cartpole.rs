@@ -181,6 +181,7 @@ impl Env for CartPole {
         Ok((self.obs(), Info::default()))
     }
 
+    #[inline]
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         self.phase.check_step()?;
         let force = match action {
@@ -308,5 +309,32 @@ mod tests {
             a.step(&Action::Discrete(0)).unwrap().obs,
             b.step(&Action::Discrete(0)).unwrap().obs
         );
+    }
+
+    #[test]
+    fn velocity_noise_has_the_configured_spread() {
+        // From a fixed state, the noisy x_dot minus the noiseless one is
+        // N(0, sigma^2): over n = 20000 steps the sample mean lies within
+        // 4 sigma / sqrt(n) of 0 and the sample std within 3 % of sigma
+        // (the std of a sample std is about sigma / sqrt(2n) = 0.5 % here).
+        let sigma = 0.05;
+        let start = [0.0, 0.1, 0.02, -0.1];
+        let mut clean = CartPole::new(0);
+        clean.set_state(&start).unwrap();
+        let want = clean.step(&Action::Discrete(1)).unwrap().obs[1] as f64;
+        let mut env = CartPole::new(7);
+        env.set_param("velocity_noise_std", sigma).unwrap();
+        let n = 20000;
+        let d: Vec<f64> = (0..n)
+            .map(|_| {
+                env.set_state(&start).unwrap();
+                env.step(&Action::Discrete(1)).unwrap();
+                env.state()[1] - want
+            })
+            .collect();
+        let mean = d.iter().sum::<f64>() / n as f64;
+        let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+        assert!(mean.abs() < 4.0 * sigma / (n as f64).sqrt(), "mean {mean}");
+        assert!((sd / sigma - 1.0).abs() < 0.03, "sd {sd}");
     }
 }

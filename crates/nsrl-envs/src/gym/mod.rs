@@ -49,13 +49,20 @@
 //!
 //! # Example
 //!
-//! ```no_run
+//! Needs `python3` with `python/requirements.txt` installed:
+//!
+//! ```
 //! use nsrl_envs::{Action, Env};
 //! let mut env = nsrl_envs::gym::make("gym:CartPole-v1", 0).unwrap().unwrap();
-//! let (obs, _) = env.reset(None).unwrap();
+//! let (obs, _) = env.reset(Some(42)).unwrap();
 //! assert_eq!(obs.len(), 4);
+//! // Gymnasium's first CartPole-v1 observation after reset(seed=42)
+//! // (tests/data/gym_bridge_reference.json).
+//! assert_eq!(obs[0], 0.027_395_604);
 //! let step = env.step(&Action::Discrete(1)).unwrap();
-//! assert!(!step.terminated);
+//! assert!(!step.terminated && !step.truncated);
+//! env.set_param("gravity", 20.0).unwrap(); // a hidden parameter
+//! assert!(nsrl_envs::gym::make("cartpole", 0).unwrap().is_none()); // not bridged
 //! ```
 
 mod bench;

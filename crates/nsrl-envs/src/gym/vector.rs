@@ -34,6 +34,7 @@ pub struct GymVectorEnv {
     lengths: Vec<u64>,
     first_seed: Option<u64>,
     started: bool,
+    broken: Option<String>,
 }
 
 impl GymVectorEnv {
@@ -102,6 +103,7 @@ impl GymVectorEnv {
             lengths: vec![0; num_envs],
             first_seed: Some(seed),
             started: false,
+            broken: None,
         };
         if v.schedule.is_some() {
             for w in 0..v.workers.len() {
@@ -148,6 +150,49 @@ impl GymVectorEnv {
         Ok(())
     }
 
+    /// Sends each worker its request, then collects every answer (also
+    /// after a failure, so no answer is left in a pipe). The first error
+    /// wins and makes the vector env refuse further use: a bridged rollout
+    /// that failed once stops.
+    fn exchange(
+        &mut self,
+        opcode: u8,
+        reqs: Vec<(usize, Vec<u8>)>,
+    ) -> Result<Vec<(usize, Vec<u8>)>, EnvError> {
+        if let Some(msg) = &self.broken {
+            return Err(EnvError::Bridge(format!(
+                "an earlier error stopped this vector env: {msg}"
+            )));
+        }
+        let mut first_err = None;
+        let mut sent = Vec::with_capacity(reqs.len());
+        for (w, body) in &reqs {
+            match self.workers[*w].send(opcode, body) {
+                Ok(()) => sent.push(*w),
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                    break;
+                }
+            }
+        }
+        let mut answers = Vec::with_capacity(sent.len());
+        for w in sent {
+            match self.workers[w].recv() {
+                Ok(a) => answers.push((w, a)),
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
+        }
+        match first_err {
+            Some(e) => {
+                self.broken = Some(e.to_string());
+                Err(e)
+            }
+            None => Ok(answers),
+        }
+    }
+
     /// Where sub-env `i` lives: (worker, local index).
     fn slot(&self, i: usize) -> (usize, usize) {
         for (w, m) in self.members.iter().enumerate() {
@@ -178,6 +223,7 @@ impl GymVectorEnv {
             }
             per_worker[w].push((i, j, seed));
         }
+        let mut reqs = Vec::new();
         for (w, items) in per_worker.iter().enumerate() {
             if items.is_empty() {
                 continue;
@@ -189,14 +235,12 @@ impl GymVectorEnv {
                 body.push(seed.is_some() as u8);
                 body.extend_from_slice(&seed.unwrap_or(0).to_le_bytes());
             }
-            self.workers[w].send(op::RESET, &body)?;
+            reqs.push((w, body));
         }
+        let answers = self.exchange(op::RESET, reqs)?;
         let mut out = vec![Vec::new(); self.episodes.len()];
-        for (w, items) in per_worker.iter().enumerate() {
-            if items.is_empty() {
-                continue;
-            }
-            let a = self.workers[w].recv()?;
+        for (w, a) in answers {
+            let items = &per_worker[w];
             let mut r = Reader::new(&a, 1);
             for &(i, _, _) in items {
                 r.obs(self.made.obs_dtype, self.obs_len, &mut out[i])?;
@@ -262,6 +306,7 @@ impl VectorEnv for GymVectorEnv {
                 None => true,
             })
             .collect();
+        let mut reqs = Vec::with_capacity(self.workers.len());
         for w in 0..self.workers.len() {
             let m = &self.members[w];
             let mut body = Vec::with_capacity(4 + 5 * m.len() + 8 * m.len());
@@ -273,8 +318,9 @@ impl VectorEnv for GymVectorEnv {
             for &i in m {
                 protocol::put_action(&mut body, &actions[i]);
             }
-            self.workers[w].send(op::STEP, &body)?;
+            reqs.push((w, body));
         }
+        let answers = self.exchange(op::STEP, reqs)?;
         let mut out = VecStep {
             obs: vec![Vec::new(); n],
             reward: vec![0.0; n],
@@ -285,8 +331,7 @@ impl VectorEnv for GymVectorEnv {
             info: vec![Info::default(); n],
         };
         let mut to_reset = Vec::new();
-        for w in 0..self.workers.len() {
-            let a = self.workers[w].recv()?;
+        for (w, a) in answers {
             let mut r = Reader::new(&a, 1);
             for &i in &self.members[w] {
                 let reward = r.f64()?;

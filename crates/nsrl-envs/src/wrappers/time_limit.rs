@@ -127,12 +127,18 @@ mod tests {
         // if that step also terminates. From x = 2.39 moving right at 1 m/s,
         // x passes 2.4 on the first step (2.39 + 0.02 * 1.0 = 2.41).
         let mut env = TimeLimit::new(CartPole::new(0), 1);
-        assert!(matches!(env.step(&Action::Discrete(1)), Err(EnvError::NotReset)));
+        assert!(matches!(
+            env.step(&Action::Discrete(1)),
+            Err(EnvError::NotReset)
+        ));
         env.reset(Some(0)).unwrap();
         env.set_state(&[2.39, 1.0, 0.0, 0.0]).unwrap();
         let s = env.step(&Action::Discrete(1)).unwrap();
         assert!(s.terminated && s.truncated);
-        assert!(matches!(env.step(&Action::Discrete(1)), Err(EnvError::NeedsReset)));
+        assert!(matches!(
+            env.step(&Action::Discrete(1)),
+            Err(EnvError::NeedsReset)
+        ));
         assert_eq!(env.max_episode_steps(), Some(1));
     }
 }

@@ -210,11 +210,13 @@ impl Default for DarlOptions {
 pub struct DarlPlusOptions {
     /// Episodes after an alarm before a new alarm may be raised. 0..=100_000.
     pub refractory_episodes: u64,
-    /// Regressors of the dynamics model besides (s, a, 1).
-    pub features: Features,
     /// Consecutive anomalous episodes needed to declare a change (1 = the
     /// single-episode rule of the study). 1..=100.
     pub confirm: usize,
+    /// An anomalous episode's log₁₀ q must exceed the empirical null (the
+    /// reference episodes' largest leave-one-out log₁₀ q) by this much.
+    /// 0..=10.
+    pub null_margin: f64,
     /// The per-episode test's options (nsrl-detect's `dynamics-residual`
     /// config and defaults; `state_dim`, `action_dim` and `rule` are not
     /// used: dimensions come from the environment, the rule is the f-test).
@@ -225,21 +227,11 @@ impl Default for DarlPlusOptions {
     fn default() -> Self {
         Self {
             refractory_episodes: 25,
-            features: Features::Linear,
             confirm: 3,
+            null_margin: 0.0,
             detector: DynamicsResidualConfig::default(),
         }
     }
-}
-
-/// The dynamics model's regressors.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Features {
-    /// (s, a, 1): the linear model of the study.
-    Linear,
-    /// Also every s_i s_j and a_k s_i: a second-order model of the dynamics.
-    Quadratic,
 }
 
 /// CRL-Unsup (SOURCES.md): reward moving averages, short minus long below a
@@ -319,8 +311,19 @@ impl Default for GemOptions {
 impl ExperimentConfig {
     /// Parses a TOML experiment file's text and checks it.
     pub fn from_toml(text: &str) -> Result<Self, ExperimentError> {
-        let c: ExperimentConfig =
-            toml::from_str(text).map_err(|e| ExperimentError::Parse(e.to_string()))?;
+        let c: ExperimentConfig = toml::from_str(text).map_err(|e| {
+            // One line: toml's own message spans several with a code excerpt.
+            let line = e
+                .span()
+                .map(|s| {
+                    format!(
+                        "line {}: ",
+                        text[..s.start.min(text.len())].matches('\n').count() + 1
+                    )
+                })
+                .unwrap_or_default();
+            ExperimentError::Parse(format!("{line}{}", e.message().replace('\n', " ")))
+        })?;
         c.check()?;
         Ok(c)
     }
@@ -430,6 +433,9 @@ impl ExperimentConfig {
                 "0..=100000",
             ));
         }
+        if !(0.0..=10.0).contains(&self.darl_plus.null_margin) {
+            return Err(bad("darl_plus.null_margin", self.darl_plus.null_margin, "0..=10"));
+        }
         if !(1..=100).contains(&self.darl_plus.confirm) {
             return Err(bad("darl_plus.confirm", self.darl_plus.confirm, "1..=100"));
         }
@@ -503,7 +509,10 @@ mod tests {
             "name = \"x\"\nenv = \"cartpole-ns\"\nepisodes = 100\nseeds = 2\nmethods = [\"ppo\"]\n";
         ExperimentConfig::from_toml(good).unwrap();
         let e = ExperimentConfig::from_toml(&good.replace("seeds", "sedes")).unwrap_err();
-        assert!(e.to_string().contains("sedes"), "{e}");
+        assert!(
+            e.to_string().contains("line 4: unknown field `sedes`"),
+            "{e}"
+        );
         let e =
             ExperimentConfig::from_toml(&format!("{good}[darl]\nmmd_alpha = 2.0\n")).unwrap_err();
         assert!(

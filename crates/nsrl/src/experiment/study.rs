@@ -4,7 +4,7 @@
 //! `STUDY_STREAMS=ns,noise01 STUDY_SEEDS=0,1 cargo test -p nsrl --lib study -- --ignored --nocapture`.
 //! Prints, per stream and variant, the alarms and the F1 (tolerance 25).
 
-use crate::experiment::config::{DarlPlusOptions, Features};
+use crate::experiment::config::DarlPlusOptions;
 use crate::experiment::episodes::EpisodeSplitter;
 use crate::experiment::methods::darl_plus::ResidualDetector;
 use crate::experiment::methods::{ChangeDetector, Evidence};
@@ -58,10 +58,10 @@ fn variants() -> Vec<(&'static str, DarlPlusOptions)> {
         ..DarlPlusOptions::default()
     };
     vec![
-        ("linear-c1", v(1, Features::Linear)),
-        ("linear-c2", v(2, Features::Linear)),
-        ("linear-c3", v(3, Features::Linear)),
-        ("quadratic-c3", v(3, Features::Quadratic)),
+        ("linear-c1", v(1, ())),
+        ("linear-c2", v(2, ())),
+        ("linear-c3", v(3, ())),
+        ("linear-c3-m1", DarlPlusOptions { null_margin: 1.0, ..v(3, ()) }),
     ]
 }
 
@@ -101,6 +101,7 @@ fn darl_plus_variants() {
                     .iter()
                     .map(|(_, o)| ResidualDetector::new(o, envs.single_observation_space(), envs.single_action_space(), *seed).unwrap())
                     .collect();
+                dets[2].trace = Some(Vec::new());
                 let mut alarms = vec![Vec::new(); vs.len()];
                 let mut sp = EpisodeSplitter::default();
                 let mut rets = Vec::new();
@@ -121,6 +122,20 @@ fn darl_plus_variants() {
                 for (k, (vn, _)) in vs.iter().enumerate() {
                     let s = score(&alarms[k], &cps, 25);
                     out.push_str(&format!("  {vn:<20} F1 {:.2} fp {} delay {:.1} alarms {:?}\n", s.f1, s.fp, s.delay, alarms[k]));
+                }
+                // Where the false alarms' log q sit against the null.
+                if let Some(tr) = &dets[2].trace {
+                    let near: Vec<String> = tr
+                        .iter()
+                        .filter(|(_, t)| t.anomalous)
+                        .map(|(i, t)| format!("{i}:{:.2}/{:.2}", t.log_q, t.null_max))
+                        .collect();
+                    out.push_str(&format!("  anomalous episodes (log q / null max): {}\n", near.join(" ")));
+                    let mut gaps: Vec<f64> = tr.iter().filter(|(_, t)| !t.anomalous).map(|(_, t)| t.log_q - t.null_max).collect();
+                    gaps.sort_by(|a, b| a.partial_cmp(b).unwrap());
+                    if let Some(g) = gaps.last() {
+                        out.push_str(&format!("  ordinary episodes: max log q - null {:.2}, 99th pct {:.2}\n", g, gaps[(gaps.len() * 99) / 100]));
+                    }
                 }
                 print!("{out}");
             });

@@ -1,12 +1,11 @@
 //! Scoring an experiment's runs and writing `summary.json` and the report.
 //!
 //! Per run, detections are matched to the true change points with the
-//! experiment's tolerance (SPEC.md §5): a detection in [c, c + tol] of a
-//! still unmatched true change c (earliest first) is a true positive, every
-//! other detection a false alarm. Precision = TP / detections, recall =
-//! TP / changes, F1 their harmonic mean (NaN where undefined, e.g. a method
-//! that detects nothing on a stationary stream has precision NaN), delay =
-//! detection − c over the true positives.
+//! experiment's tolerance (SPEC.md §5, `nsrl_eval::matching`): a detection
+//! in [c, c + tol] of a still unmatched true change c is a true positive,
+//! every other detection a false alarm. F1 = 2TP / (2TP + FP + FN) (0 when
+//! changes were all missed, NaN on a stationary stream without alarms),
+//! delay = detection − c over the true positives.
 
 use std::path::Path;
 
@@ -37,63 +36,20 @@ pub struct RunScore {
     pub delay: f64,
 }
 
-/// Matches `detections` to `changes` (both in episodes) with tolerance `tol`.
+/// Matches `detections` to `changes` (both in episodes) with tolerance `tol`
+/// ([`nsrl_eval::matching::score`] with the window [c, c + tol]).
 pub fn score(detections: &[u64], changes: &[u64], tol: u64) -> RunScore {
-    let mut matched = vec![false; changes.len()];
-    let (mut tp, mut fp) = (0usize, 0usize);
-    let mut delays = Vec::new();
-    let mut ds = detections.to_vec();
-    ds.sort_unstable();
-    for d in ds {
-        let hit = changes
-            .iter()
-            .enumerate()
-            .find(|(i, &c)| !matched[*i] && d >= c && d <= c + tol);
-        match hit {
-            Some((i, &c)) => {
-                matched[i] = true;
-                tp += 1;
-                delays.push((d - c) as f64);
-            }
-            None => fp += 1,
-        }
-    }
-    let n_det = tp + fp;
-    let precision = if n_det > 0 {
-        tp as f64 / n_det as f64
-    } else {
-        f64::NAN
-    };
-    let recall = if changes.is_empty() {
-        f64::NAN
-    } else {
-        tp as f64 / changes.len() as f64
-    };
-    let f1 = if precision.is_nan() || recall.is_nan() {
-        // No detections on a stream with changes: F1 is 0 (every change
-        // missed); no changes at all: undefined.
-        if n_det == 0 && !changes.is_empty() {
-            0.0
-        } else {
-            f64::NAN
-        }
-    } else if precision + recall > 0.0 {
-        2.0 * precision * recall / (precision + recall)
-    } else {
-        0.0
-    };
+    let d: Vec<i64> = detections.iter().map(|&x| x as i64).collect();
+    let c: Vec<i64> = changes.iter().map(|&x| x as i64).collect();
+    let s = nsrl_eval::matching::score(&d, &c, 0, tol as i64);
     RunScore {
-        tp,
-        fp,
-        missed: changes.len() - tp,
-        precision,
-        recall,
-        f1,
-        delay: if delays.is_empty() {
-            f64::NAN
-        } else {
-            delays.iter().sum::<f64>() / delays.len() as f64
-        },
+        tp: s.true_positives,
+        fp: s.false_alarms,
+        missed: s.missed,
+        precision: s.precision,
+        recall: s.recall,
+        f1: s.f1,
+        delay: s.mean_delay,
     }
 }
 
@@ -314,6 +270,7 @@ pub fn report_input(s: &Summary) -> ReportInput {
                 cumulative_reward_ci95: m.cumulative_reward.ci95,
                 mean_return_after_first_change: m.mean_return_after_first_change,
                 oracle: m.oracle,
+                steps_per_s: m.steps_per_s,
                 thesis_f1: m.thesis_f1,
                 thesis_detected: m.thesis_detected.clone(),
             })
@@ -349,7 +306,8 @@ mod tests {
         assert_eq!(score(&[508, 1021], &[500, 1000], 25).f1, 1.0);
         // Nothing detected: every change missed, F1 0.
         assert_eq!(score(&[], &[500], 25).f1, 0.0);
-        // Stationary stream: F1 undefined.
+        // Stationary stream: F1 undefined without alarms, 0 with one.
         assert!(score(&[], &[], 25).f1.is_nan());
+        assert_eq!(score(&[7], &[], 25).f1, 0.0);
     }
 }

@@ -9,8 +9,9 @@
 //! `(s, a, s′)` against a one-step dynamics model fitted on the agent's own
 //! transitions since the last declared change
 //! (findings/dynamics-residual-study.md), with nsrl-detect's
-//! [`LinearModel`] (least squares of s′ − s on (s, a, 1); discrete actions as
-//! ±1 for two actions, one-hot otherwise; optionally quadratic regressors).
+//! [`LinearModel`] (least squares of s′ − s on (s, a, 1), or with
+//! second-order terms; discrete actions as ±1 for two actions, one-hot
+//! otherwise).
 //!
 //! **The per-episode test** is nsrl-detect's `dynamics-residual` f-test
 //! rule: q_d = (mse_d + f_d)/(σ̂²_d + f_d) per state dimension, log₁₀ q the
@@ -44,7 +45,7 @@ use nsrl_envs::Space;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 use super::{ChangeDetector, Declared, Evidence};
-use crate::experiment::config::{DarlPlusOptions, Features};
+use crate::experiment::config::DarlPlusOptions;
 use crate::experiment::ExperimentError;
 
 /// How actions are turned into model inputs.
@@ -60,10 +61,15 @@ enum Encoding {
 
 /// The test of one episode against the reference.
 #[derive(Debug, Clone, Copy)]
-struct EpisodeTest {
-    anomalous: bool,
-    log_q: f64,
-    p_value: f64,
+pub struct EpisodeTest {
+    /// Whether the episode fails the test.
+    pub anomalous: bool,
+    /// log₁₀ q.
+    pub log_q: f64,
+    /// Bonferroni-adjusted p-value.
+    pub p_value: f64,
+    /// The empirical null: largest leave-one-out log₁₀ q of the reference.
+    pub null_max: f64,
 }
 
 /// darl-plus's detector.
@@ -71,9 +77,10 @@ pub struct ResidualDetector {
     opts: DarlPlusOptions,
     model: LinearModel,
     enc: Encoding,
-    quadratic: bool,
     pending: Vec<(Vec<Transition>, EpisodeTest)>,
     blocked_until: u64,
+    /// Every episode's test, when tracing is on (studies).
+    pub trace: Option<Vec<(u64, EpisodeTest)>>,
 }
 
 impl ResidualDetector {
@@ -104,31 +111,10 @@ impl ResidualDetector {
             opts: o.clone(),
             model,
             enc,
-            quadratic,
             pending: Vec::new(),
             blocked_until: 0,
+            trace: None,
         })
-    }
-
-    /// The model's inputs besides `s`: the encoded action and, for the
-    /// quadratic model, the monomials `s_i s_j` (i ≤ j) and `a_k s_i`.
-    fn inputs(&self, s: &[f64], a: &[f64]) -> Vec<f64> {
-        let a = self.encode(a);
-        if !self.quadratic {
-            return a;
-        }
-        let mut v = a.clone();
-        for i in 0..s.len() {
-            for j in i..s.len() {
-                v.push(s[i] * s[j]);
-            }
-        }
-        for ak in &a {
-            for si in s {
-                v.push(ak * si);
-            }
-        }
-        v
     }
 
     fn encode(&self, a: &[f64]) -> Vec<f64> {
@@ -172,8 +158,9 @@ impl ResidualDetector {
         }
         let p = (p_min * d as f64).min(1.0);
         let mut anomalous = p < c.alpha / c.bonferroni_n as f64 && log_q > c.min_q.log10();
-        if anomalous && c.empirical_null {
-            let null_max = m
+        let mut null_max = f64::NEG_INFINITY;
+        if c.empirical_null {
+            null_max = m
                 .loo_mse()
                 .iter()
                 .map(|mm| {
@@ -182,12 +169,13 @@ impl ResidualDetector {
                         .fold(f64::NEG_INFINITY, f64::max)
                 })
                 .fold(f64::NEG_INFINITY, f64::max);
-            anomalous = log_q > null_max;
+            anomalous = anomalous && log_q > null_max + self.opts.null_margin;
         }
         Some(EpisodeTest {
             anomalous,
             log_q,
             p_value: (p * c.bonferroni_n as f64).min(1.0),
+            null_max,
         })
     }
 
@@ -204,6 +192,9 @@ impl ResidualDetector {
     /// Feeds one episode (index `index`); `Some` when a change is declared.
     fn feed(&mut self, index: u64, episode: Vec<Transition>) -> Option<Declared> {
         let t = self.test(&episode);
+        if let (Some(tr), Some(t)) = (self.trace.as_mut(), t) {
+            tr.push((index, t));
+        }
         match t {
             Some(t) if t.anomalous => {
                 self.pending.push((episode, t));
@@ -252,7 +243,7 @@ impl ChangeDetector for ResidualDetector {
             let tr: Vec<Transition> = (0..ep.states.len() - 1)
                 .map(|t| Transition {
                     s: ep.states[t].clone(),
-                    a: self.inputs(&ep.states[t], &ep.actions[t]),
+                    a: self.encode(&ep.actions[t]),
                     s_next: ep.states[t + 1].clone(),
                 })
                 .collect();
