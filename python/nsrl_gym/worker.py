@@ -39,6 +39,7 @@ import functools
 import importlib
 import json
 import os
+import signal
 import struct
 import sys
 import time
@@ -260,6 +261,9 @@ def main():
     # Anything an environment prints, from Python or from C (ViZDoom's
     # engine), must not corrupt the protocol stream: the protocol keeps a
     # private copy of the stdout pipe and file descriptor 1 becomes stderr.
+    # Ctrl-C goes to nsrl's whole process group: nsrl shuts the workers
+    # down (they exit when their stdin closes), so they ignore it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.stdout.flush()
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)

@@ -43,6 +43,19 @@
 //! [`Ppo::save`] / [`Ppo::load`] checkpoint everything (see
 //! [`crate::checkpoint`]).
 //!
+//! # Engines, encoders, speed
+//!
+//! Minibatch gradients come from the hand-written fused MLP gradient
+//! ([`crate::fused`], the default `grad_engine = "fused"`) or from candle's
+//! autodiff (`"candle"`, the reference; used automatically for networks with
+//! an image encoder, `net.encoder = "thesis"`, and for hooks that add loss
+//! terms). Measured with `nsrl bench ppo` on this 2-core machine (one
+//! thread, other jobs running): the `sb3` preset trains CartPole at about
+//! 20–24 k steps/s with the fused engine and 7 k with candle's (≈ 0.23 ms
+//! versus 0.8 ms per 64-sample minibatch update: candle spends its time in
+//! per-op dispatch and allocation of ≈ 60 graph ops, and, before
+//! [`crate::fast_tanh`], a third of it in libm's `tanhf`).
+//!
 //! # Threads
 //!
 //! A learner runs on the calling thread. candle's CPU matmul asks for
@@ -959,4 +972,108 @@ fn flatten(obs: Vec<Vec<f32>>, od: usize) -> Result<Vec<f32>> {
         out.extend_from_slice(&o);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn learner(cfg: PpoConfig) -> Ppo {
+        let obs = Space::box1(vec![-1.0; 4], vec![1.0; 4]);
+        Ppo::new(cfg, &obs, &Space::discrete(2), 0).unwrap()
+    }
+
+    #[test]
+    fn learning_rate_anneals_linearly_over_the_horizon() {
+        let mut p = learner(PpoConfig::cleanrl());
+        assert_eq!(p.current_lr(), 2.5e-4); // no horizon: constant
+        p.set_lr_horizon(LrHorizon::Steps(1000));
+        p.env_steps = 250;
+        assert!((p.current_lr() - 2.5e-4 * 0.75).abs() < 1e-15); // hand value
+        p.env_steps = 2000;
+        assert_eq!(p.current_lr(), 0.0);
+        let mut q = learner(PpoConfig::sb3()); // anneal_lr = false
+        q.set_lr_horizon(LrHorizon::Steps(1000));
+        q.env_steps = 500;
+        assert_eq!(q.current_lr(), 3e-4);
+    }
+
+    #[test]
+    fn presets_pass_their_checks_and_bad_values_name_the_field() {
+        for name in PRESETS {
+            PpoConfig::preset(name).unwrap().check().unwrap();
+        }
+        let e = PpoConfig {
+            batch_size: 4096,
+            ..PpoConfig::sb3()
+        }
+        .check()
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("ppo.batch_size") && e.to_string().contains("1..=2048"),
+            "{e}"
+        );
+        let e = PpoConfig {
+            gae_lambda: f64::NAN,
+            ..PpoConfig::sb3()
+        }
+        .check()
+        .unwrap_err();
+        assert!(e.to_string().contains("ppo.gae_lambda"), "{e}");
+        assert!(PpoConfig::preset("sb4")
+            .unwrap_err()
+            .to_string()
+            .contains("sb3, cleanrl, thesis"));
+    }
+
+    #[test]
+    fn target_kl_stops_the_update_early() {
+        // A tiny target KL: the first minibatch has ratio 1 (KL 0) and steps;
+        // after a large step the next minibatch's KL exceeds 1.5 · 1e-9.
+        let cfg = PpoConfig {
+            n_steps: 256,
+            learning_rate: 0.05,
+            target_kl: 1e-9,
+            ..PpoConfig::sb3()
+        };
+        let mut p = learner(cfg);
+        let n = 256;
+        let mut r = Rollout {
+            n_envs: 1,
+            n_steps: n,
+            obs_dim: 4,
+            act_dim: 1,
+            obs: (0..n * 4).map(|i| ((i % 7) as f32 - 3.0) / 3.0).collect(),
+            actions: (0..n).map(|i| (i % 2) as f32).collect(),
+            rewards: vec![1.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            values: vec![0.0; n],
+            final_values: vec![0.0; n],
+            last_values: vec![0.0],
+            stages: vec![0; n],
+            ..Rollout::default()
+        };
+        let theta = p.snapshot();
+        r.log_probs = (0..n)
+            .map(|i| {
+                let o = &r.obs[i * 4..(i + 1) * 4];
+                let z = p.net().actor_output(&theta, o);
+                let lse = (z[0].exp() + z[1].exp()).ln();
+                z[i % 2] - lse
+            })
+            .collect();
+        r.advantages = (0..n)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        r.returns = vec![1.0; n];
+        let s = p.update(&r, &mut crate::NoHook).unwrap();
+        assert!(s.early_stopped);
+        assert!(
+            s.minibatch_steps >= 1 && s.minibatch_steps < 40,
+            "{}",
+            s.minibatch_steps
+        );
+        assert_eq!(s.epochs, 1);
+    }
 }

@@ -5,7 +5,9 @@
 //! * `config.toml` — the resolved [`TrainSpec`] (every field);
 //! * `episodes.csv` — `episode,env_step,return,length,stage`, one row per
 //!   finished episode (episode from 0; `env_step` = total env steps when it
-//!   finished), appended after every rollout;
+//!   finished), appended (and flushed) after every rollout — a budget in
+//!   episodes is checked per rollout, so the last rollout may add a few
+//!   episodes beyond it;
 //! * `checkpoint/state.safetensors` — the learner ([`crate::checkpoint`])
 //!   plus the run's action log, written every `checkpoint_every` updates and
 //!   at the end;

@@ -10,7 +10,8 @@
 //! surrogate ε = 0.2, GAE(λ) from `nsrl_agents::rollout::compute_gae`, value
 //! loss, entropy bonus, Adam), with CleanRL's CartPole settings where they
 //! apply (γ 0.99, λ 0.95, 4 epochs, value coefficient 0.5, entropy 0.01,
-//! per-minibatch advantage normalisation).
+//! per-minibatch advantage normalisation), lr 1e-3, 8 envs × 128 steps per
+//! update, 4 minibatches of 256, 32 updates (32 768 env steps).
 
 use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{linear, AdamW, Linear, Optimizer, ParamsAdamW, VarBuilder};
@@ -29,16 +30,10 @@ const W: usize = 48;
 const FRAMES: usize = 2;
 const N_ENVS: usize = 8;
 const N_STEPS: usize = 128;
-fn env_or(k: &str, d: f64) -> f64 {
-    std::env::var(k)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(d)
-}
-const UPDATES: usize = 24;
+const UPDATES: usize = 32;
 const EPOCHS: usize = 4;
 const MINIBATCH: usize = 256;
-const LR: f64 = 5e-4;
+const LR: f64 = 1e-3;
 
 type PixelEnv = TimeLimit<CartPolePixels<CartPole>>;
 
@@ -57,7 +52,10 @@ impl Net {
         })
     }
 
-    /// Logits `(b, 2)` and values `(b)` of flat H×W×C observations.
+    /// Logits `(b, 2)` and values `(b)` of flat H×W×C observations. The value
+    /// head reads the trunk's features without training them: with a shared,
+    /// value-trained trunk the policy collapsed to one action (return 12 after
+    /// 3 updates) in this setting, with a policy-only trunk it learns.
     fn forward(&self, obs: &[f32], b: usize) -> candle_core::Result<(Tensor, Tensor)> {
         let x = Tensor::from_slice(obs, (b, H, W, FRAMES), &Device::Cpu)?
             .permute((0, 3, 1, 2))?
@@ -65,13 +63,7 @@ impl Net {
         let f = self.enc.forward(&x)?.relu()?;
         Ok((
             self.actor.forward(&f)?,
-            self.critic
-                .forward(&if std::env::var("X_DETACH").is_ok() {
-                    f.detach()
-                } else {
-                    f.clone()
-                })?
-                .squeeze(1)?,
+            self.critic.forward(&f.detach())?.squeeze(1)?,
         ))
     }
 }
@@ -83,7 +75,7 @@ fn train(seed: u64) -> Vec<f64> {
     let (map, vb) = seeded_var_builder(seed, DType::F32, &dev);
     let net = Net::new(vb).unwrap();
     let params = ParamsAdamW {
-        lr: env_or("X_LR", LR),
+        lr: LR,
         weight_decay: 0.0,
         eps: 1e-5,
         ..Default::default()
@@ -105,8 +97,7 @@ fn train(seed: u64) -> Vec<f64> {
     }
     let mut ep_ret = [0f64; N_ENVS];
     let mut curve = Vec::new();
-    let updates = env_or("X_UPD", UPDATES as f64) as usize;
-    for _update in 0..updates {
+    for _update in 0..UPDATES {
         let n = N_STEPS * N_ENVS;
         let (mut all_obs, mut acts, mut logps, mut values) = (
             Vec::with_capacity(n * obs_dim),
@@ -228,8 +219,9 @@ fn ppo_with_the_conv_encoder_learns_pixel_cartpole() {
     let first = curve[0];
     let last: f64 = curve[UPDATES - 3..].iter().sum::<f64>() / 3.0;
     // A uniformly random CartPole policy averages about 22 steps per episode
-    // (first update here: the untrained policy is near uniform). Require the
-    // mean return over the last 3 updates to at least double it and exceed 50.
+    // (first update here: 20.5, the untrained policy is near uniform). Require
+    // the mean return over the last 3 updates to at least double it and exceed
+    // 50 (measured: 73.8; curve 20.5, 21.8, 23.4, ... 69.2, 70.3, 81.8).
     assert!(
         first < 40.0,
         "the untrained policy should be near random, got {first:.1}"

@@ -97,3 +97,20 @@ fn gae_of_two_envs_keeps_them_apart() {
     );
     assert_eq!(adv, vec![6.0, 60.0, 5.0, 50.0, 3.0, 30.0]);
 }
+
+#[test]
+fn recorded_episode_states_are_the_episode_observations() {
+    // CountEnv observes t / 10 at step t: an episode of 3 steps shows
+    // 0.0, 0.1, 0.2 (the last observation, 0.3, is final_obs, not a state
+    // an action was taken in).
+    let mut ppo = learner(7);
+    ppo.set_record_states(true);
+    let env = CountEnv::new(3, false, Space::discrete(2));
+    let mut v = SyncVectorEnv::new(vec![Box::new(env)]).unwrap();
+    let r = ppo.collect(&mut v).unwrap();
+    assert_eq!(r.episodes.len(), 2);
+    for ep in &r.episodes {
+        assert_eq!(ep.states, vec![0.0, 0.1, 0.2]);
+    }
+    assert_eq!((r.episodes[0].env_step, r.episodes[1].env_step), (3, 6));
+}

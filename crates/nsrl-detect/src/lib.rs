@@ -28,7 +28,7 @@
 //!         alarms.push(t);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![118]); // 18 steps of deviation ≈ 3 reach λ = 50
+//! assert_eq!(alarms, vec![104]); // 5 steps of deviation ≈ 3 − δ reach λ = 10
 //! ```
 #![warn(missing_docs)]
 

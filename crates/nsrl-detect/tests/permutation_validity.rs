@@ -100,6 +100,7 @@ fn iid_null_rejects_about_five_percent() {
             kl += 1;
         }
     }
+    println!("rejections at 0.05: MMD {mmd}/400, W1 {w1}/400, KL {kl}/200");
     // Binomial(400, 0.05): mean 20, sd 4.4 -> [7, 33]; (200, 0.05): [3, 19].
     assert!((7..=33).contains(&mmd), "MMD rejected {mmd}/400");
     assert!((7..=33).contains(&w1), "W1 rejected {w1}/400");
@@ -129,6 +130,7 @@ fn grouped_permutation_is_valid_on_autocorrelated_episodes() {
         grouped += usize::from(pg <= 0.05);
         single += usize::from(ps <= 0.05);
     }
+    println!("AR(1) episodes: grouped {grouped}/300, single states {single}/300");
     // Binomial(300, 0.05): mean 15, sd 3.8 -> [4, 27].
     assert!(
         (4..=27).contains(&grouped),

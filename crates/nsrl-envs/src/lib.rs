@@ -22,12 +22,12 @@
 //! assert_eq!(env.change_points(), vec![500, 1000]); // ground truth, for the runner
 //! ```
 //!
-//! Modules: [`env`] (the trait), [`space`], [`classic`] (native
+//! Modules: [`env`](mod@env) (the trait), [`space`], [`classic`] (native
 //! environments), [`params`] (hidden-parameter tables), [`schedule`] (the
 //! hidden schedule and its wrapper), [`wrappers`] (`TimeLimit`,
 //! `EpisodeStatistics`), [`vector`] (vector envs, same-step autoreset),
-//! [`registry`] (ids and presets), [`checker`] (`check_env`), [`gym`] (the
-//! Gymnasium bridge).
+//! [`registry`] (ids and presets), [`checker`] (`check_env`), [`pixels`]
+//! (CartPole rendered to frames), [`gym`] (the Gymnasium bridge).
 #![warn(missing_docs)]
 
 pub mod checker;

@@ -72,7 +72,7 @@ pub fn preset_schedule(id: &str) -> Option<Schedule> {
         "cartpole-ns-10" => (&[2, 1, 0, 2, 1, 2, 0, 2, 0, 1], 150),
         _ => return None,
     };
-    Some(Schedule::from_pattern(&stages, pattern, per_stage))
+    Schedule::from_pattern(&stages, pattern, per_stage).ok()
 }
 
 /// What an experiment file may change about a registered id.
@@ -115,7 +115,7 @@ impl EnvOverrides {
 }
 
 /// Everything `nsrl env list` shows about an id.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnvInfo {
     /// The id.
     pub id: String,
@@ -186,6 +186,12 @@ pub fn make_with(id: &str, seed: u64, overrides: &EnvOverrides) -> Result<Box<dy
     overrides.check()?;
     let (mut env, schedule): (Box<dyn Env>, Option<Schedule>) =
         if let Some(env) = crate::gym::make(id, seed)? {
+            if env.schedule().is_some() && overrides.schedule.is_some() {
+                return Err(EnvError::Config(format!(
+                    "'{id}' is a preset with its own schedule; to give a schedule, use its \
+                     base Gymnasium id (gym:<GymnasiumId>) instead"
+                )));
+            }
             let env = match overrides.max_episode_steps {
                 Some(m) => Box::new(TimeLimit::new(env, m)) as Box<dyn Env>,
                 None => env,

@@ -199,13 +199,31 @@ impl Schedule {
     }
 
     /// Equal-length stages following `pattern` (stage indices into
-    /// `stages`), `per_stage` units each.
-    pub fn from_pattern(stages: &[Stage], pattern: &[usize], per_stage: u64) -> Self {
-        Schedule::episodes(
-            pattern.iter().map(|&i| stages[i].clone()).collect(),
+    /// `stages`), `per_stage` episodes each; e.g. §3.4.4's {1,2,1,2,1} is
+    /// `pattern = [0, 1, 0, 1, 0]`.
+    pub fn from_pattern(
+        stages: &[Stage],
+        pattern: &[usize],
+        per_stage: u64,
+    ) -> Result<Self, EnvError> {
+        let picked = pattern
+            .iter()
+            .map(|&i| {
+                stages.get(i).cloned().ok_or_else(|| {
+                    EnvError::Config(format!(
+                        "schedule pattern index {i} is out of range (0..{})",
+                        stages.len()
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let s = Schedule::episodes(
+            picked,
             (1..pattern.len() as u64).map(|k| k * per_stage).collect(),
             Some(pattern.len() as u64 * per_stage),
-        )
+        );
+        s.check()?;
+        Ok(s)
     }
 }
 

@@ -267,4 +267,25 @@ mod tests {
         }
         assert!(v.step(&[Action::Discrete(0)]).is_err());
     }
+
+    #[test]
+    fn finished_episode_reports_its_own_stage_across_a_change() {
+        // Change at episode 2: episodes 0 and 1 run under stage 0, and the
+        // autoreset that starts episode 2 switches to stage 1 on the same step.
+        let ov: crate::registry::EnvOverrides = serde_json::from_str(
+            r#"{"schedule": {"stages": [{"gravity": 9.8}, {"gravity": 20.0}], "change_points": [2]}}"#,
+        )
+        .unwrap();
+        let mut v = SyncVectorEnv::make_with("cartpole", 1, 0, &ov).unwrap();
+        v.reset(Some(0)).unwrap();
+        let mut ends = vec![];
+        while ends.len() < 3 {
+            let s = v.step(&[Action::Discrete(0)]).unwrap();
+            if let Some(e) = s.episode[0] {
+                ends.push((e.stage, v.stages()[0]));
+            }
+        }
+        // (stage of the finished episode, stage in force after the autoreset)
+        assert_eq!(ends, vec![(0, 0), (0, 1), (1, 1)]);
+    }
 }

@@ -119,28 +119,31 @@ fn python_has(module: &str) -> bool {
     ok
 }
 
-/// `nsrl run` of ppo and darl on a bridged preset, with the preset's stages
-/// compressed to changes at episodes 4 and 8 of 12 so the smoke run meets
-/// both changes.
-fn smoke_run(preset: &str, stages: &str) {
-    let d = std::env::temp_dir().join(format!("nsrl-cli-gym-{}-{preset}", std::process::id()));
+/// `nsrl run` of ppo and darl for 12 episodes on `env`, optionally with a
+/// schedule (`stages`, changes at episodes 4 and 8) from the experiment
+/// file; returns each run's stage column.
+fn smoke_run(name: &str, env: &str, stages: Option<&str>) -> Vec<Vec<String>> {
+    let d = std::env::temp_dir().join(format!("nsrl-cli-gym-{}-{name}", std::process::id()));
     std::fs::remove_dir_all(&d).ok();
     std::fs::create_dir_all(&d).unwrap();
+    let schedule = stages
+        .map(|st| {
+            format!(
+                "[env_overrides.schedule]\nunit = \"episodes\"\nchange_points = [4, 8]\nstages = {st}\n"
+            )
+        })
+        .unwrap_or_default();
     let text = format!(
-        r#"name = "smoke-{preset}"
-env = "{preset}"
+        r#"name = "smoke-{name}"
+env = "{env}"
 episodes = 12
 seeds = 1
 methods = ["ppo", "darl"]
 
-[env_overrides.schedule]
-unit = "episodes"
-change_points = [4, 8]
-stages = {stages}
-
 [darl]
 policy_window = 10
-"#
+
+{schedule}"#
     );
     let f = d.join("exp.toml");
     std::fs::write(&f, text).unwrap();
@@ -155,25 +158,61 @@ policy_window = 10
     ]);
     assert!(
         o.status.success(),
-        "{preset}: {}",
+        "{name}: {}",
         String::from_utf8_lossy(&o.stderr)
     );
+    let mut all = Vec::new();
     for m in ["ppo", "darl"] {
-        let eps =
-            std::fs::read_to_string(out.join(format!("{preset}__{m}__0/episodes.csv"))).unwrap();
-        let rows: Vec<&str> = eps.lines().skip(1).collect();
-        assert!(rows.len() >= 12, "{preset} {m}: {} episodes", rows.len());
-        let stages: Vec<&str> = rows.iter().map(|r| r.split(',').nth(3).unwrap()).collect();
-        assert!(stages.contains(&"2"), "{preset} {m}: stages {stages:?}");
+        let dir = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| {
+                p.is_dir()
+                    && p.file_name()
+                        .unwrap()
+                        .to_str()
+                        .unwrap()
+                        .ends_with(&format!("__{m}__0"))
+            })
+            .unwrap_or_else(|| panic!("{name}: no run folder for {m}"));
+        let eps = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
+        let stages: Vec<String> = eps
+            .lines()
+            .skip(1)
+            .map(|r| r.split(',').nth(3).unwrap().to_string())
+            .collect();
+        assert!(stages.len() >= 12, "{name} {m}: {} episodes", stages.len());
+        assert!(dir.join("run.json").exists(), "{name} {m}: unfinished");
+        all.push(stages);
     }
     std::fs::remove_dir_all(&d).ok();
+    all
+}
+
+/// The preset itself: 12 episodes, all before its first change point.
+fn smoke_preset(preset: &str) {
+    for stages in smoke_run(preset, preset, None) {
+        assert!(stages.iter().all(|s| s == "0"), "{preset}: {stages:?}");
+    }
+}
+
+/// The preset's base Gymnasium id with the preset's stages compressed to
+/// changes at episodes 4 and 8, so the smoke run meets both changes.
+fn smoke_compressed(name: &str, base: &str, stages: &str) {
+    for s in smoke_run(name, base, Some(stages)) {
+        assert_eq!(s[3], "0", "{name}: {s:?}");
+        assert_eq!(s[4], "1", "{name}: {s:?}");
+        assert_eq!(s[8], "2", "{name}: {s:?}");
+    }
 }
 
 #[test]
 fn nsrl_run_smoke_lunarlander_ns() {
     if python_has("Box2D") {
-        smoke_run(
-            "lunarlander-ns",
+        smoke_preset("lunarlander-ns");
+        smoke_compressed(
+            "lunarlander-compressed",
+            "gym:LunarLander-v3",
             "[{ enable_wind = 0.0, wind_power = 0.0 }, { enable_wind = 1.0, wind_power = 5.0 }, \
              { enable_wind = 1.0, wind_power = 10.0 }]",
         );
@@ -183,18 +222,17 @@ fn nsrl_run_smoke_lunarlander_ns() {
 #[test]
 fn nsrl_run_smoke_minigrid_ns() {
     if python_has("minigrid") {
-        smoke_run(
-            "minigrid-ns",
-            "[{ layout = 0.0 }, { layout = 1.0 }, { layout = 2.0 }]",
-        );
+        smoke_preset("minigrid-ns");
     }
 }
 
 #[test]
 fn nsrl_run_smoke_vizdoom_ns() {
     if python_has("vizdoom") {
-        smoke_run(
-            "vizdoom-ns",
+        smoke_preset("vizdoom-ns");
+        smoke_compressed(
+            "vizdoom-compressed",
+            "gym:nsrl_gym/VizdoomNS-v0",
             "[{ scenario = 0.0, light = 1.0 }, { scenario = 1.0, light = 1.0 }, \
              { scenario = 1.0, light = 0.5 }]",
         );

@@ -179,3 +179,40 @@ fn same_seed_same_csv_and_killed_then_resumed_run_matches() {
     );
     let _ = std::fs::remove_dir_all(root);
 }
+
+#[test]
+fn bench_ppo_prints_one_json_line_per_preset_and_engine() {
+    // A smoke test of `nsrl bench ppo` (the speed itself is not asserted).
+    let out = run(&[
+        "bench",
+        "ppo",
+        "--steps",
+        "1024",
+        "--engines",
+        "fused,candle",
+        "--conv-iters",
+        "1",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 5, "{text}");
+    for r in &rows[..4] {
+        assert!(r["steps_per_s"].as_f64().unwrap() > 0.0);
+        assert!(r["env_steps"].as_u64().unwrap() >= 1024);
+    }
+    assert_eq!(rows[0]["preset"], "sb3");
+    assert_eq!(rows[2]["preset"], "cleanrl");
+    assert!(rows[4]["ms_per_update"].as_f64().unwrap() > 0.0);
+    assert_user_error(
+        &run(&["bench", "ppo", "--presets", "sb4"]),
+        "sb3, cleanrl, thesis",
+    );
+}

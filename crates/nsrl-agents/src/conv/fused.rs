@@ -9,10 +9,15 @@
 //! output, and the backward masks the gradient once ([`ReluMask`]) and sums the
 //! bias gradient over the contiguous axis.
 
-use super::kernels::Elem;
+use super::kernels::{conv_bwd_weight_cols, conv_fwd_keep, Elem, KeptCols};
 use super::op::{contiguous_slice, ConvOp, Kind};
 use candle_core::backend::BackendStorage;
 use candle_core::{bail, CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
+use std::sync::{Arc, Mutex};
+
+/// The slot where a layer's forward pass leaves its im2col matrices for the
+/// weight gradient (taken, so a second backward recomputes them).
+type ColsSlot = Arc<Mutex<Option<KeptCols>>>;
 
 /// The activation applied after a fused layer's bias.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -26,15 +31,27 @@ pub enum Activation {
 
 /// `act(P(x, w) + b)` where `P` is [`Kind::Fwd`] (a convolution) or
 /// [`Kind::BwdInput`] (a transposed convolution).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub(crate) struct LayerOp {
     /// The product and its geometry.
     pub conv: ConvOp,
     /// The activation.
     pub act: Activation,
+    /// Where a convolution keeps its im2col matrices for the backward pass
+    /// (`None`: recompute them there).
+    keep: Option<ColsSlot>,
 }
 
 impl LayerOp {
+    /// A layer; `keep_cols` keeps a convolution's im2col matrices from the
+    /// forward pass for the weight gradient (memory `c·kh·kw · b·oh·ow`
+    /// values, held until the graph is dropped; worth it when a backward
+    /// pass follows).
+    pub fn new(conv: ConvOp, act: Activation, keep_cols: bool) -> Self {
+        let keep = (keep_cols && conv.kind == Kind::Fwd).then(|| Arc::new(Mutex::new(None)));
+        Self { conv, act, keep }
+    }
+
     /// Applies the layer (arguments made contiguous first), with autograd.
     pub fn apply(self, x: &Tensor, w: &Tensor, b: &Tensor) -> Result<Tensor> {
         x.contiguous()?
@@ -47,7 +64,17 @@ impl LayerOp {
         (w, lw): (&[T], &Layout),
         (b, lb): (&[T], &Layout),
     ) -> Result<(Vec<T>, Shape)> {
-        let (mut y, shape) = self.conv.run(x, lx, w, lw)?;
+        let (mut y, shape) = match &self.keep {
+            Some(slot) => {
+                let x = contiguous_slice(x, lx)?;
+                let w = contiguous_slice(w, lw)?;
+                let (batch, o, g) = (lx.dims()[0], lw.dims()[0], &self.conv.geom);
+                let (y, cols) = conv_fwd_keep(x, w, batch, o, g, true);
+                *slot.lock().expect("kept cols poisoned") = cols.map(T::keep);
+                (y, Shape::from((batch, o, g.oh, g.ow)))
+            }
+            None => self.conv.run(x, lx, w, lw)?,
+        };
         let b = contiguous_slice(b, lb)?;
         let d = shape.dims();
         if lb.dims() != [d[1]] {
@@ -128,14 +155,26 @@ impl CustomOp3 for LayerOp {
         let with = |kind| ConvOp { kind, ..c };
         let (gx, gw) = match c.kind {
             // y = Fwd(x, w): gx = BwdInput(gz, w), gw = BwdWeight(x, gz).
-            Kind::Fwd => (
-                x.track_op()
+            Kind::Fwd => {
+                let slot = self.keep.as_ref();
+                let kept = slot.and_then(|s| s.lock().expect("kept cols poisoned").take());
+                let gw = match (w.track_op(), kept) {
+                    (false, _) => None,
+                    (true, Some(cols)) => {
+                        let op = KeptWeightGrad {
+                            conv: with(Kind::BwdWeight),
+                            cols: Arc::new(cols),
+                        };
+                        Some(x.contiguous()?.apply_op2(&gz, op)?)
+                    }
+                    (true, None) => Some(with(Kind::BwdWeight).apply(x, &gz)?),
+                };
+                let gx = x
+                    .track_op()
                     .then(|| with(Kind::BwdInput).apply(&gz, w))
-                    .transpose()?,
-                w.track_op()
-                    .then(|| with(Kind::BwdWeight).apply(x, &gz))
-                    .transpose()?,
-            ),
+                    .transpose()?;
+                (gx, gw)
+            }
             // y = BwdInput(x, w): gx = Fwd(gz, w), gw = BwdWeight(gz, x).
             Kind::BwdInput => (
                 x.track_op()
@@ -154,6 +193,60 @@ impl CustomOp3 for LayerOp {
             None
         };
         Ok((gx, gw, gb))
+    }
+}
+
+/// The weight gradient `BwdWeight(x, gy)` computed from im2col matrices kept
+/// by the forward pass (same result as [`ConvOp`] with [`Kind::BwdWeight`],
+/// whose backward it reuses).
+#[derive(Clone, Debug)]
+struct KeptWeightGrad {
+    conv: ConvOp,
+    cols: Arc<KeptCols>,
+}
+
+impl KeptWeightGrad {
+    fn run<T: Elem>(&self, lx: &Layout, gy: &[T], lg: &Layout) -> Result<(Vec<T>, Shape)> {
+        let Some(cols) = T::kept(&self.cols) else {
+            bail!("nsrl conv layer: kept im2col matrices have another dtype");
+        };
+        let gy = contiguous_slice(gy, lg)?;
+        let (batch, o, g) = (lx.dims()[0], lg.dims()[1], &self.conv.geom);
+        let gw = conv_bwd_weight_cols(cols, gy, batch, o, g);
+        Ok((gw, Shape::from((o, g.c, g.kh, g.kw))))
+    }
+}
+
+impl CustomOp2 for KeptWeightGrad {
+    fn name(&self) -> &'static str {
+        "nsrl-conv2d-bwd-weight-kept"
+    }
+
+    fn cpu_fwd(
+        &self,
+        _s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        match s2 {
+            CpuStorage::F32(gy) => self.run(l1, gy, l2).map(|(v, s)| (CpuStorage::F32(v), s)),
+            CpuStorage::F64(gy) => self.run(l1, gy, l2).map(|(v, s)| (CpuStorage::F64(v), s)),
+            _ => bail!(
+                "nsrl conv layer: gradient must be f32 or f64, got {:?}",
+                s2.dtype()
+            ),
+        }
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        gy: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        self.conv.bwd(x, gy, res, grad)
     }
 }
 

@@ -21,12 +21,43 @@ use gemm::{gemm, Parallelism};
 pub(crate) trait Elem: Copy + Default + std::ops::AddAssign + Send + Sync + 'static {
     /// The multiplicative identity.
     const ONE: Self;
+    /// Wraps kept im2col matrices of this type.
+    fn keep(v: Vec<Self>) -> KeptCols;
+    /// The kept matrices, if they have this type.
+    fn kept(k: &KeptCols) -> Option<&[Self]>;
 }
 impl Elem for f32 {
     const ONE: Self = 1.0;
+    fn keep(v: Vec<Self>) -> KeptCols {
+        KeptCols::F32(v)
+    }
+    fn kept(k: &KeptCols) -> Option<&[Self]> {
+        match k {
+            KeptCols::F32(v) => Some(v),
+            KeptCols::F64(_) => None,
+        }
+    }
 }
 impl Elem for f64 {
     const ONE: Self = 1.0;
+    fn keep(v: Vec<Self>) -> KeptCols {
+        KeptCols::F64(v)
+    }
+    fn kept(k: &KeptCols) -> Option<&[Self]> {
+        match k {
+            KeptCols::F64(v) => Some(v),
+            KeptCols::F32(_) => None,
+        }
+    }
+}
+
+/// im2col matrices a forward pass kept for its weight gradient.
+#[derive(Debug)]
+pub(crate) enum KeptCols {
+    /// f32 matrices.
+    F32(Vec<f32>),
+    /// f64 matrices.
+    F64(Vec<f64>),
 }
 
 /// Geometry of one convolution: image `(c, h, w)`, kernel `(kh, kw)`, stride,
@@ -254,37 +285,45 @@ fn scatter<T: Elem>(src: &[T], b0: usize, nb: usize, o: usize, l: usize, dst: &m
 /// Forward convolution: `x (batch, c, h, w)`, `w (o, c, kh, kw)` →
 /// `y (batch, o, oh, ow)` (no bias).
 pub(crate) fn conv_fwd<T: Elem>(x: &[T], wt: &[T], batch: usize, o: usize, g: &Geom) -> Vec<T> {
+    conv_fwd_keep(x, wt, batch, o, g, false).0
+}
+
+/// [`conv_fwd`], optionally keeping the im2col matrices of all chunks
+/// (`c·kh·kw · batch·oh·ow` values, chunk after chunk) for
+/// [`conv_bwd_weight_cols`], which then needs no second im2col.
+pub(crate) fn conv_fwd_keep<T: Elem>(
+    x: &[T],
+    wt: &[T],
+    batch: usize,
+    o: usize,
+    g: &Geom,
+    keep: bool,
+) -> (Vec<T>, Option<Vec<T>>) {
     let (ckk, l) = (g.ckk(), g.grid());
     let nb = g.chunk(batch);
     let mut y = vec![T::default(); batch * o * l];
-    let mut cols = vec![T::default(); ckk * nb * l];
+    let mut cols = vec![T::default(); ckk * if keep { batch } else { nb } * l];
     let mut out = vec![T::default(); if nb > 1 { o * nb * l } else { 0 }];
     let mut b0 = 0;
     while b0 < batch {
         let n = nb.min(batch - b0);
         let nl = n * l;
-        im2col(x, b0, n, g, &mut cols);
+        let c = if keep {
+            &mut cols[ckk * b0 * l..][..ckk * nl]
+        } else {
+            &mut cols[..ckk * nl]
+        };
+        im2col(x, b0, n, g, c);
         if n == 1 {
             let dst = &mut y[b0 * o * l..][..o * l];
-            matmul(o, nl, ckk, dst, nl, false, wt, (ckk, 1), &cols, (nl, 1));
+            matmul(o, nl, ckk, dst, nl, false, wt, (ckk, 1), c, (nl, 1));
         } else {
-            matmul(
-                o,
-                nl,
-                ckk,
-                &mut out,
-                nl,
-                false,
-                wt,
-                (ckk, 1),
-                &cols,
-                (nl, 1),
-            );
+            matmul(o, nl, ckk, &mut out, nl, false, wt, (ckk, 1), c, (nl, 1));
             scatter(&out, b0, n, o, l, &mut y);
         }
         b0 += n;
     }
-    y
+    (y, keep.then_some(cols))
 }
 
 /// Gradient of [`conv_fwd`] with respect to its input: `gy (batch, o, oh, ow)`,
@@ -340,16 +379,59 @@ pub(crate) fn conv_bwd_weight<T: Elem>(
     o: usize,
     g: &Geom,
 ) -> Vec<T> {
+    bwd_weight_impl(Cols::Image(x), gy, batch, o, g)
+}
+
+/// [`conv_bwd_weight`] from the im2col matrices kept by [`conv_fwd_keep`].
+pub(crate) fn conv_bwd_weight_cols<T: Elem>(
+    cols: &[T],
+    gy: &[T],
+    batch: usize,
+    o: usize,
+    g: &Geom,
+) -> Vec<T> {
+    assert_eq!(cols.len(), g.ckk() * batch * g.grid(), "kept im2col size");
+    bwd_weight_impl(Cols::Kept(cols), gy, batch, o, g)
+}
+
+/// Where the weight gradient gets its im2col matrices from.
+enum Cols<'a, T> {
+    /// Recompute them from the input images.
+    Image(&'a [T]),
+    /// Read them from [`conv_fwd_keep`]'s buffer.
+    Kept(&'a [T]),
+}
+
+fn bwd_weight_impl<T: Elem>(
+    src: Cols<'_, T>,
+    gy: &[T],
+    batch: usize,
+    o: usize,
+    g: &Geom,
+) -> Vec<T> {
     let (ckk, l) = (g.ckk(), g.grid());
     let nb = g.chunk(batch);
     let mut gw = vec![T::default(); o * ckk];
-    let mut cols = vec![T::default(); ckk * nb * l];
+    let mut buf = vec![
+        T::default();
+        if matches!(src, Cols::Image(_)) {
+            ckk * nb * l
+        } else {
+            0
+        }
+    ];
     let mut gyc = vec![T::default(); if nb > 1 { o * nb * l } else { 0 }];
     let mut b0 = 0;
     while b0 < batch {
         let n = nb.min(batch - b0);
         let nl = n * l;
-        im2col(x, b0, n, g, &mut cols);
+        let cols: &[T] = match src {
+            Cols::Image(x) => {
+                im2col(x, b0, n, g, &mut buf);
+                &buf[..ckk * nl]
+            }
+            Cols::Kept(all) => &all[ckk * b0 * l..][..ckk * nl],
+        };
         let lhs: &[T] = if n == 1 {
             &gy[b0 * o * l..][..o * l]
         } else {
@@ -357,7 +439,7 @@ pub(crate) fn conv_bwd_weight<T: Elem>(
             &gyc
         };
         // gw (o × ckk) += gy (o × nl) · colsᵀ (nl × ckk)
-        matmul(o, ckk, nl, &mut gw, ckk, true, lhs, (nl, 1), &cols, (1, nl));
+        matmul(o, ckk, nl, &mut gw, ckk, true, lhs, (nl, 1), cols, (1, nl));
         b0 += n;
     }
     gw
@@ -466,6 +548,9 @@ mod tests {
             let y = conv_fwd(&x, &wt, b, o, &g);
             let gx = conv_bwd_input(&gy, &wt, b, o, &g);
             let gw = conv_bwd_weight(&x, &gy, b, o, &g);
+            let (y_kept, cols) = conv_fwd_keep(&x, &wt, b, o, &g, true);
+            assert_eq!(y_kept, conv_fwd(&x, &wt, b, o, &g));
+            assert_eq!(conv_bwd_weight_cols(&cols.unwrap(), &gy, b, o, &g), gw);
             let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(u, v)| u * v).sum::<f64>();
             let lhs = dot(&y, &gy);
             assert!((lhs - dot(&x, &gx)).abs() < 1e-9 * lhs.abs().max(1.0));

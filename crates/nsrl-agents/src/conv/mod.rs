@@ -127,7 +127,9 @@ pub fn conv2d_act(
             kind: Kind::Fwd,
             geom,
         };
-        LayerOp { conv, act }.apply(x, w, &bias_or_zeros(bias, o, x)?)
+        // Keep the im2col matrices for the weight gradient when one will be
+        // asked for (the weight is a variable or depends on one).
+        LayerOp::new(conv, act, w.track_op()).apply(x, w, &bias_or_zeros(bias, o, x)?)
     } else {
         activate(add_bias(x.conv2d(w, padding, stride, 1, 1)?, bias, o)?, act)
     }
@@ -205,7 +207,7 @@ pub fn conv_transpose2d_act(
             kind: Kind::BwdInput,
             geom,
         };
-        LayerOp { conv, act }.apply(x, w, &bias_or_zeros(bias, c_out, x)?)
+        LayerOp::new(conv, act, false).apply(x, w, &bias_or_zeros(bias, c_out, x)?)
     } else {
         let y = x.conv_transpose2d(w, padding, output_padding, stride, 1)?;
         activate(add_bias(y, bias, c_out)?, act)

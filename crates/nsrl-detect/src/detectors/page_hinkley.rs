@@ -25,7 +25,7 @@
 //!         alarms.push(t);
 //!     }
 //! }
-//! assert_eq!(alarms, vec![163]);
+//! assert_eq!(alarms, vec![152]); // 3 steps of deviation ≈ 4 − δ reach λ = 10
 //! ```
 
 use crate::decision::{scalar, Decision, Detector, Structure};

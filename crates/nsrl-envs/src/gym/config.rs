@@ -14,10 +14,11 @@ pub const DEFAULT_TIMEOUT_S: f64 = 30.0;
 pub const DEFAULT_PYTHON_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python");
 
 fn default_timeout() -> f64 {
-    std::env::var("NSRL_GYM_TIMEOUT")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(DEFAULT_TIMEOUT_S)
+    match std::env::var("NSRL_GYM_TIMEOUT") {
+        // A value that does not parse becomes NaN, which `check` rejects.
+        Ok(s) => s.trim().parse().unwrap_or(f64::NAN),
+        Err(_) => DEFAULT_TIMEOUT_S,
+    }
 }
 
 /// A bridged environment's configuration (TOML/JSON, unknown fields rejected).
@@ -101,7 +102,7 @@ impl GymConfig {
         }
         if !(self.timeout_s.is_finite() && self.timeout_s > 0.0 && self.timeout_s <= 86_400.0) {
             return Err(EnvError::Config(format!(
-                "timeout_s = {} must be in (0, 86400] seconds",
+                "timeout_s (default from NSRL_GYM_TIMEOUT) = {} must be a number of seconds in (0, 86400]",
                 self.timeout_s
             )));
         }

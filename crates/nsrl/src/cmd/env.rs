@@ -382,7 +382,6 @@ fn bench_one(id: &str, steps: u64, num_envs: usize) -> anyhow::Result<serde_json
         "vector_num_envs": num_envs,
         "vector_steps_per_s": vector.round(),
         "vector_steps_per_cpu_s": vector_cpu.map(f64::round),
-        "gymnasium_cartpole_steps_per_s_reference": 165000,
     }))
 }
 

@@ -9,10 +9,19 @@ use clap::Args;
 use nsrl::experiment::{self, presets, ExperimentConfig};
 
 /// Seeds of the default `nsrl run` (the preset has 5; see [`run`]).
-const DEFAULT_SEEDS: usize = 2;
-/// Env steps per second per run measured for the default preset's methods
-/// on this 2-core machine (used for the time estimate only).
-const EST_STEPS_PER_S: f64 = 2500.0;
+const DEFAULT_SEEDS: usize = 3;
+
+/// Seconds one 1500-episode CartPole run of a method took on the 2-core
+/// development machine with two runs side by side (the chapter3-cartpole
+/// run of 5 seeds; used for the time estimate only).
+fn est_run_s(method: &str) -> f64 {
+    match method.trim_end_matches("-oracle") {
+        "ppo" | "crl-unsup" | "odcp" | "restart" => 20.0,
+        "gem" => 90.0,
+        "darl-plus" => 75.0,
+        _ => 150.0, // darl and its ablations (MMD test per episode, K extra gradients per minibatch)
+    }
+}
 
 /// `nsrl run` arguments.
 #[derive(Args, Debug)]
@@ -160,9 +169,10 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             (None, _) => PathBuf::from("runs").join(&cfg.name),
         };
         let runs = cfg.methods.len() * cfg.seeds;
-        // ~360 steps per CartPole episode on average over a 1500-episode run.
-        let est =
-            runs as f64 * cfg.episodes as f64 * 360.0 / EST_STEPS_PER_S / jobs.min(runs) as f64;
+        let est = cfg.methods.iter().map(|m| est_run_s(m)).sum::<f64>()
+            * cfg.seeds as f64
+            * (cfg.episodes as f64 / 1500.0)
+            / jobs.min(runs) as f64;
         eprintln!(
             "{}: {} method(s) x {} seed(s), {} episodes per run, {} at a time; expected about {:.0} min; output {}",
             cfg.name,

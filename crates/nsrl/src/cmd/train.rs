@@ -109,7 +109,11 @@ fn resolve(a: &TrainArgs) -> anyhow::Result<TrainSpec> {
         Some(p) => anyhow::anyhow!("{}: {e}", p.display()),
         None => anyhow::anyhow!("{e}"),
     })?;
-    if a.env.is_none() && file.as_deref().is_none_or(|f| !f.contains("env")) {
+    let file_has_env = file
+        .as_deref()
+        .and_then(|f| f.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("env"));
+    if a.env.is_none() && !file_has_env {
         anyhow::bail!(
             "--env is required (or --resume DIR); e.g. --env cartpole (see `nsrl env list`)"
         );

@@ -228,7 +228,7 @@ impl Default for DarlPlusOptions {
         Self {
             refractory_episodes: 25,
             confirm: 3,
-            null_margin: 0.0,
+            null_margin: 0.9,
             detector: DynamicsResidualConfig::default(),
         }
     }
@@ -434,7 +434,11 @@ impl ExperimentConfig {
             ));
         }
         if !(0.0..=10.0).contains(&self.darl_plus.null_margin) {
-            return Err(bad("darl_plus.null_margin", self.darl_plus.null_margin, "0..=10"));
+            return Err(bad(
+                "darl_plus.null_margin",
+                self.darl_plus.null_margin,
+                "0..=10",
+            ));
         }
         if !(1..=100).contains(&self.darl_plus.confirm) {
             return Err(bad("darl_plus.confirm", self.darl_plus.confirm, "1..=100"));

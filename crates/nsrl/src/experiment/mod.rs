@@ -186,7 +186,12 @@ mod tests {
             for m in &s.methods {
                 println!(
                     "{} {} f1 {:?} det {:?} steps/s {:.0} cum {:.0}",
-                    s.name, m.method, m.f1.per_seed, m.detections, m.steps_per_s, m.cumulative_reward.mean
+                    s.name,
+                    m.method,
+                    m.f1.per_seed,
+                    m.detections,
+                    m.steps_per_s,
+                    m.cumulative_reward.mean
                 );
             }
             println!("{} wall {:.1}", s.name, s.wall_s);

@@ -259,6 +259,29 @@ pub fn change_points(cfg: &ExperimentConfig) -> Result<Vec<u64>, ExperimentError
     Ok(envs.envs()[0].change_points())
 }
 
+/// Checks that a run folder's `config.toml` describes the run about to be
+/// kept or resumed: everything but the experiment's name, seed count and
+/// method list (which only say which other runs exist) must be equal.
+fn same_run_config(path: &Path, new_text: &str) -> Result<(), ExperimentError> {
+    let old = std::fs::read_to_string(path).map_err(io(path))?;
+    let strip = |t: &str| -> Option<toml::Table> {
+        let mut v: toml::Table = toml::from_str(t).ok()?;
+        if let Some(toml::Value::Table(e)) = v.get_mut("experiment") {
+            for k in ["name", "seeds", "methods"] {
+                e.remove(k);
+            }
+        }
+        Some(v)
+    };
+    match (strip(&old), strip(new_text)) {
+        (Some(a), Some(b)) if a == b => Ok(()),
+        _ => Err(ExperimentError::Resume(format!(
+            "{} was made with a different configuration than this experiment's; use another --out folder",
+            path.display()
+        ))),
+    }
+}
+
 /// Runs (or resumes) one method with one seed in `dir`; returns its result.
 pub fn run_one(
     cfg: &ExperimentConfig,
@@ -268,16 +291,7 @@ pub fn run_one(
     bar: &ProgressBar,
 ) -> Result<RunResult, ExperimentError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    if dir.join("run.json").exists() {
-        let r = read_run(dir)?;
-        bar.set_position(r.record.episodes);
-        bar.finish_with_message("done (kept)");
-        return Ok(r);
-    }
-    let t0 = Instant::now();
     let ppo_cfg = cfg.ppo.resolve()?;
-    let mut envs = make_envs(cfg, ppo_cfg.n_envs, seed)?;
-    let cps = envs.envs()[0].change_points();
     let resolved = ResolvedRun {
         method: spec.label(),
         seed,
@@ -285,7 +299,20 @@ pub fn run_one(
         ppo_resolved: ppo_cfg.clone(),
     };
     let text = toml::to_string(&resolved).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
-    write_atomic(&dir.join("config.toml"), &text)?;
+    let cfg_path = dir.join("config.toml");
+    if cfg_path.exists() {
+        same_run_config(&cfg_path, &text)?;
+    }
+    if dir.join("run.json").exists() {
+        let r = read_run(dir)?;
+        bar.set_position(r.record.episodes);
+        bar.finish_with_message("done (kept)");
+        return Ok(r);
+    }
+    let t0 = Instant::now();
+    let mut envs = make_envs(cfg, ppo_cfg.n_envs, seed)?;
+    let cps = envs.envs()[0].change_points();
+    write_atomic(&cfg_path, &text)?;
 
     let mut ppo = Ppo::new(
         ppo_cfg,

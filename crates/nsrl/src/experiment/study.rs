@@ -14,6 +14,7 @@ use crate::experiment::summary::score;
 use crate::experiment::ExperimentConfig;
 use nsrl_agents::hook::NoHook;
 use nsrl_agents::ppo::Ppo;
+use nsrl_detect::detectors::dynamics_residual::Features;
 use nsrl_envs::schedule::{Schedule, Stage};
 use nsrl_envs::vector::VectorEnv;
 use nsrl_envs::Env;
@@ -52,16 +53,20 @@ fn stream(name: &str) -> ExperimentConfig {
 }
 
 fn variants() -> Vec<(&'static str, DarlPlusOptions)> {
-    let v = |confirm: usize, features: Features| DarlPlusOptions {
-        confirm,
-        features,
-        ..DarlPlusOptions::default()
+    let v = |confirm: usize, null_margin: f64, features: Features| {
+        let mut o = DarlPlusOptions {
+            confirm,
+            null_margin,
+            ..DarlPlusOptions::default()
+        };
+        o.detector.features = features;
+        o
     };
     vec![
-        ("linear-c1", v(1, ())),
-        ("linear-c2", v(2, ())),
-        ("linear-c3", v(3, ())),
-        ("linear-c3-m1", DarlPlusOptions { null_margin: 1.0, ..v(3, ()) }),
+        ("linear-c1", v(1, 0.0, Features::Linear)),
+        ("quadratic-c3", v(3, 0.0, Features::Quadratic)),
+        ("linear-c3", v(3, 0.0, Features::Linear)),
+        ("linear-c3-m1", v(3, 1.0, Features::Linear)),
     ]
 }
 

@@ -33,9 +33,18 @@
 //! stationary episode beats the reference's worst leave-one-out episode with
 //! probability about 1/(n + 1) for n reference episodes, so `confirm`
 //! consecutive ones have about 1/(n + 1)^confirm; a real change costs
-//! `confirm − 1` episodes of delay. After a declared change the reference
-//! restarts from the confirming episodes, and no new change is declared for
-//! `refractory_episodes` episodes.
+//! `confirm − 1` episodes of delay (3 by default). After a declared change
+//! the reference restarts from the confirming episodes, and no new change is
+//! declared for `refractory_episodes` episodes.
+//!
+//! **And a margin over the empirical null.** An anomalous episode must beat
+//! the reference's worst leave-one-out episode by `null_margin` in log₁₀ q
+//! (0.9, nearly tenfold). In a study of PPO streams (`study.rs`, seeds 0–1,
+//! before the 5-seed runs), episodes that passed the plain null without a
+//! change beat it by at most 0.72 on the Table 3.1 stream, while true changes
+//! beat it by 4.3–5.5 there and by 1.07–2.1 under velocity noise σ = 0.05;
+//! 0.9 sits between the two. It was fixed before the runs reported in the
+//! issue's closing note; seeds 2–4 of those are held out.
 //!
 //! Everything else (stored policies, the constrained gradient) is DARL's
 //! adapter ([`super::darl::DarlAdapter`]).
@@ -99,14 +108,14 @@ impl ResidualDetector {
             Space::Discrete { n, .. } => (Encoding::OneHot(*n as usize), *n as usize),
             other => (Encoding::Raw, other.flat_dim()),
         };
-        let quadratic = o.features == Features::Quadratic;
         let sd = obs_space.flat_dim();
-        let extra = if quadratic {
-            sd * (sd + 1) / 2 + sd * dim
-        } else {
-            0
-        };
-        let model = LinearModel::new(sd, dim + extra, o.detector.target, o.detector.ridge);
+        let model = LinearModel::new(
+            sd,
+            dim,
+            o.detector.features,
+            o.detector.target,
+            o.detector.ridge,
+        );
         Ok(Self {
             opts: o.clone(),
             model,
