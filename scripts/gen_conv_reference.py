@@ -10,7 +10,8 @@ the Rust test compares its float32 results at 1e-4 relative and its float64
 results at 1e-8 (the stored references have 10 significant digits).
 
 With --bench it instead times the two `nsrl bench conv` workloads in PyTorch
-on one thread (the comparison figures of issue 7) and prints them as JSON.
+on one thread (the comparison figures of issue 7) and prints them as JSON:
+wall-clock and thread-CPU milliseconds per forward + backward + Adam step.
 
 Usage:  python3 scripts/gen_conv_reference.py            # write the data
         python3 scripts/gen_conv_reference.py --bench    # time PyTorch
@@ -157,17 +158,21 @@ def bench():
             opt.zero_grad()
             loss_fn(model, x).backward()
             opt.step()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(iters):
             opt.zero_grad()
             loss_fn(model, x).backward()
             opt.step()
-        return (time.perf_counter() - t0) / iters * 1e3
+        wall = (time.perf_counter() - t0) / iters * 1e3
+        cpu = (time.thread_time() - c0) / iters * 1e3
+        return wall, cpu
 
     x = torch.rand(64, 1, 64, 80)
-    out["thesis_encoder_b64_ms"] = time_step(Thesis(), x, lambda m, x: (m(x) ** 2).mean(), 30)
+    wall, cpu = time_step(Thesis(), x, lambda m, x: (m(x) ** 2).mean(), 30)
+    out["thesis_encoder_b64_ms"], out["thesis_encoder_b64_cpu_ms"] = round(wall, 2), round(cpu, 1)
     x = torch.rand(64, 3, 64, 64)
-    out["planet_b64_ms"] = time_step(Planet(), x, lambda m, x: m(x), 5)
+    wall, cpu = time_step(Planet(), x, lambda m, x: m(x), 5)
+    out["planet_b64_ms"], out["planet_b64_cpu_ms"] = round(wall, 2), round(cpu, 1)
     print(json.dumps(out))
 
 

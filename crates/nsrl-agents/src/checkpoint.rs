@@ -5,7 +5,7 @@
 //! continues bit for bit as the saved one would have.
 //!
 //! Tensor names: `params.<layout name>`, `adam.m.<name>`, `adam.v.<name>`,
-//! `extra.<caller name>`. Metadata keys: `nsrl.ppo` (learner state) and
+//! `learner.obs`, `learner.ep_states.<env>`, `extra.<caller name>`. Metadata keys: `nsrl.ppo` (learner state) and
 //! `nsrl.extra` (caller JSON). Files are written to `<path>.tmp` and renamed,
 //! so a crash never leaves a half-written checkpoint.
 
@@ -47,9 +47,11 @@ struct PpoState {
     adam_beta2: f64,
     adam_eps: f64,
     horizon: Option<LrHorizon>,
-    obs: Option<Vec<f32>>,
+    /// Whether tensor `learner.obs` (the current observations) exists.
+    has_obs: bool,
     record_states: bool,
-    ep_states: Vec<Vec<f32>>,
+    /// Number of `learner.ep_states.<i>` tensors (per-env episode states).
+    n_ep_states: usize,
     env_steps: u64,
     episodes: u64,
     updates: u64,
@@ -107,9 +109,9 @@ impl Ppo {
             adam_beta2: self.adam.beta2,
             adam_eps: self.adam.eps,
             horizon: self.horizon,
-            obs: self.obs.clone(),
+            has_obs: self.obs.is_some(),
             record_states: self.record_states,
-            ep_states: self.ep_states.clone(),
+            n_ep_states: self.ep_states.len(),
             env_steps: self.env_steps,
             episodes: self.episodes,
             updates: self.updates,
@@ -132,6 +134,14 @@ impl Ppo {
                 e.shape.clone(),
                 bytes(e.slice(&self.adam.v)),
             ));
+        }
+        // Observations as raw f32 bytes (JSON would round-trip them through
+        // decimal text; the resume check compares them bit for bit).
+        if let Some(o) = &self.obs {
+            named.push(("learner.obs".into(), vec![o.len()], bytes(o)));
+        }
+        for (i, st) in self.ep_states.iter().enumerate() {
+            named.push((format!("learner.ep_states.{i}"), vec![st.len()], bytes(st)));
         }
         for (name, shape, v) in tensors {
             if shape.iter().product::<usize>() != v.len() {
@@ -226,9 +236,21 @@ impl Ppo {
         ppo.rng = rng;
         ppo.reinits = state.reinits;
         ppo.horizon = state.horizon;
-        ppo.obs = state.obs;
+        let raw = |name: &str| -> Result<Vec<f32>> {
+            let t = st
+                .tensor(name)
+                .map_err(|_| ck(format!("tensor {name} missing")))?;
+            Ok(floats(t.data()))
+        };
+        ppo.obs = if state.has_obs {
+            Some(raw("learner.obs")?)
+        } else {
+            None
+        };
         ppo.record_states = state.record_states;
-        ppo.ep_states = state.ep_states;
+        ppo.ep_states = (0..state.n_ep_states)
+            .map(|i| raw(&format!("learner.ep_states.{i}")))
+            .collect::<Result<_>>()?;
         ppo.env_steps = state.env_steps;
         ppo.episodes = state.episodes;
         ppo.updates = state.updates;

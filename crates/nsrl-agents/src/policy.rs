@@ -259,13 +259,36 @@ pub struct ActorCritic {
 }
 
 /// An image encoder whose candle variables mirror layout entries.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct EncoderNet {
     enc: ThesisEncoder,
     /// `(layout entry, the encoder's own variable)` in layout order.
     vars: Vec<(usize, Var)>,
     /// Observation shape `(h, w, c)` as the env stores it.
     hwc: (usize, usize, usize),
+    /// Width of the encoder's output.
+    features: usize,
+}
+
+impl Clone for EncoderNet {
+    /// A clone gets its own candle variables (a derived clone would share
+    /// them, and two learners would overwrite each other's weights).
+    fn clone(&self) -> Self {
+        let (enc, named) = thesis_encoder(0, self.hwc, self.features)
+            .expect("an encoder that was built once builds again");
+        let vars = self
+            .vars
+            .iter()
+            .zip(named)
+            .map(|((i, _), (_, v))| (*i, v))
+            .collect();
+        EncoderNet {
+            enc,
+            vars,
+            hwc: self.hwc,
+            features: self.features,
+        }
+    }
 }
 
 /// Builds a thesis encoder for `H × W × C` images, its variables named and
@@ -358,7 +381,12 @@ impl ActorCritic {
                     (i, var)
                 })
                 .collect();
-            encoder = Some(EncoderNet { enc, vars, hwc });
+            encoder = Some(EncoderNet {
+                enc,
+                vars,
+                hwc,
+                features: cfg.encoder_features,
+            });
             torso_dim = cfg.encoder_features;
         }
         let build = |part: NetPart, out_dim: usize, layout: &mut ParamLayout| {

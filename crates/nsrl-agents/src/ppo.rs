@@ -130,7 +130,7 @@ pub struct PpoConfig {
 
 /// How the PPO loss gradient is computed. Both give the same gradient up to
 /// float rounding (tested); runs are deterministic with either, but the two
-/// engines' runs differ in the last bits.
+/// engines' parameters differ in the last bits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GradEngine {

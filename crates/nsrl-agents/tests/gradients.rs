@@ -207,3 +207,74 @@ fn gradient_matches_finite_differences() {
         );
     }
 }
+
+#[test]
+fn reinit_draws_a_fresh_network_deterministically() {
+    let (mut a, r) = setup(small());
+    let init = a.snapshot();
+    a.update(&r, &mut NoHook).unwrap();
+    let mut b = a.clone();
+    a.reinit();
+    b.reinit();
+    assert_eq!(a.params(), b.params()); // same seed, same restart count
+    assert_ne!(a.params(), init.as_slice()); // a new draw, not the first init
+                                             // Fresh Adam: the first step after a restart moves each parameter by
+                                             // about lr (Adam's first step is lr · g / (|g| + eps)).
+    let before = a.snapshot();
+    let mb = r.minibatch(&(0..64).collect::<Vec<_>>());
+    let mut g = a.loss_grad(&mb).unwrap().grad;
+    a.apply_gradient(&mut g, 1e-3).unwrap();
+    let moved = a
+        .params()
+        .iter()
+        .zip(&before)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max);
+    assert!((moved - 1e-3).abs() < 1e-4, "largest step {moved}");
+}
+
+#[test]
+fn checkpoint_round_trip_continues_bit_for_bit() {
+    // Learner A collects, updates, is saved; B is loaded from the file and
+    // given an env replayed to the same state. Their next rollouts (actions,
+    // values, recorded episode states) and updates must be identical.
+    nsrl_agents::single_threaded();
+    let cfg = PpoConfig {
+        n_envs: 2,
+        n_steps: 300,
+        ..small()
+    };
+    let mk = || SyncVectorEnv::make("cartpole", 2, 9).unwrap();
+    let mut env_a = mk();
+    let (o, a_s) = (
+        env_a.single_observation_space().clone(),
+        env_a.single_action_space().clone(),
+    );
+    let mut a = Ppo::new(cfg, &o, &a_s, 9).unwrap();
+    a.set_record_states(true);
+    let r1 = a.collect(&mut env_a).unwrap();
+    a.update(&r1, &mut NoHook).unwrap();
+    let path = std::env::temp_dir().join(format!("nsrl-ck-{}.safetensors", std::process::id()));
+    let extra = serde_json::json!({"note": "hi"});
+    a.save(&path, &extra, &[("t".into(), vec![2], vec![1.5, -2.0])])
+        .unwrap();
+    let (mut b, extra_b, tensors) = Ppo::load(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    assert_eq!(extra_b, extra);
+    assert_eq!(tensors, vec![("t".to_string(), vec![2], vec![1.5, -2.0])]);
+    let mut env_b = mk();
+    env_b.reset(Some(b.env_seed())).unwrap();
+    let kind = b.net().action_kind().clone();
+    for step in r1.actions.chunks(2) {
+        let acts: Vec<_> = step.chunks(1).map(|x| kind.to_env_action(x)).collect();
+        env_b.step(&acts).unwrap();
+    }
+    let ra = a.collect(&mut env_a).unwrap();
+    let rb = b.collect(&mut env_b).unwrap();
+    assert_eq!(ra, rb);
+    assert!(ra.episodes.iter().any(|e| !e.states.is_empty()));
+    let sa = a.update(&ra, &mut NoHook).unwrap();
+    let sb = b.update(&rb, &mut NoHook).unwrap();
+    assert_eq!(sa, sb);
+    assert_eq!(a.params(), b.params());
+}

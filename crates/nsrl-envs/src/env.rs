@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::schedule::Schedule;
+use crate::schedule::{Schedule, SharedCounter};
 use crate::space::Space;
 
 /// An action: an integer for `Discrete`, floats for `Box`, integers for
@@ -196,6 +196,12 @@ pub trait Env: Send {
     fn max_episode_steps(&self) -> Option<u64> {
         None
     }
+    /// Makes the schedule wrapper (if any) count change points on `counter`,
+    /// shared with other environments; returns whether there was a schedule.
+    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
+        let _ = counter;
+        false
+    }
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
@@ -237,5 +243,8 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn max_episode_steps(&self) -> Option<u64> {
         (**self).max_episode_steps()
+    }
+    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
+        (**self).share_schedule_counter(counter)
     }
 }

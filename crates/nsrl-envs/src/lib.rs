@@ -44,6 +44,6 @@ pub mod wrappers;
 
 pub use env::{Action, Env, EnvError, HiddenParam, Info, Step};
 pub use registry::{make, make_with, EnvInfo, EnvOverrides};
-pub use schedule::{Schedule, ScheduledEnv, Stage, Unit};
+pub use schedule::{Schedule, ScheduledEnv, SharedCounter, Stage, Unit};
 pub use space::Space;
 pub use vector::{EpisodeEnd, SyncVectorEnv, VecStep, VectorEnv};

@@ -44,6 +44,8 @@
 //! ```
 
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -238,6 +240,30 @@ fn describe(params: &[HiddenParam]) -> String {
         .join(", ")
 }
 
+/// A schedule counter shared by several environments (the sub-environments
+/// of a vector env), so that change points count the episodes (or steps) of
+/// all of them together: with a shared counter and 4 copies of
+/// `cartpole-ns`, the change comes at the 500th episode started by any copy.
+/// Each copy switches at its own next reset (episodes) or step (steps).
+/// Attach it with [`crate::Env::share_schedule_counter`] before the first
+/// reset; [`crate::SyncVectorEnv::share_schedule`] does it for a vector env.
+#[derive(Debug, Clone, Default)]
+pub struct SharedCounter(Arc<AtomicU64>);
+
+impl SharedCounter {
+    /// A counter at 0.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Episodes (or steps) counted so far by every environment sharing it.
+    pub fn get(&self) -> u64 {
+        self.0.load(Ordering::SeqCst)
+    }
+    fn next(&self) -> u64 {
+        self.0.fetch_add(1, Ordering::SeqCst)
+    }
+}
+
 /// Applies a [`Schedule`] to an environment: stage `k`'s parameters from
 /// change point `k − 1` on. See the [module docs](self).
 #[derive(Debug, Clone)]
@@ -248,6 +274,7 @@ pub struct ScheduledEnv<E> {
     stage: usize,
     episodes_started: u64,
     steps: u64,
+    shared: Option<SharedCounter>,
 }
 
 impl<E: Env> ScheduledEnv<E> {
@@ -263,6 +290,7 @@ impl<E: Env> ScheduledEnv<E> {
             stage: 0,
             episodes_started: 0,
             steps: 0,
+            shared: None,
         };
         env.apply(0)?;
         Ok(env)
@@ -305,7 +333,11 @@ impl<E: Env> Env for ScheduledEnv<E> {
     }
     fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
         if self.schedule.unit == Unit::Episodes {
-            let target = self.schedule.stage_at(self.episodes_started);
+            let index = match &self.shared {
+                Some(c) => c.next(),
+                None => self.episodes_started,
+            };
+            let target = self.schedule.stage_at(index);
             if target != self.stage {
                 self.apply(target)?;
             }
@@ -317,13 +349,20 @@ impl<E: Env> Env for ScheduledEnv<E> {
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         if self.schedule.unit == Unit::Steps {
-            let target = self.schedule.stage_at(self.steps);
+            let index = match &self.shared {
+                Some(c) => c.get(),
+                None => self.steps,
+            };
+            let target = self.schedule.stage_at(index);
             if target != self.stage {
                 self.apply(target)?;
             }
         }
         let mut s = self.inner.step(action)?;
         self.steps += 1;
+        if let (Some(c), Unit::Steps) = (&self.shared, self.schedule.unit) {
+            c.next();
+        }
         s.info.stage = self.stage;
         Ok(s)
     }
@@ -347,8 +386,13 @@ impl<E: Env> Env for ScheduledEnv<E> {
     fn change_points(&self) -> Vec<u64> {
         self.schedule.change_points.clone()
     }
+    /// Episodes this environment started (its own, also under a shared counter).
     fn episodes_started(&self) -> Option<u64> {
         Some(self.episodes_started)
+    }
+    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
+        self.shared = Some(counter.clone());
+        true
     }
     fn max_episode_steps(&self) -> Option<u64> {
         self.inner.max_episode_steps()

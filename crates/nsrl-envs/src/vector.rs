@@ -19,11 +19,12 @@
 //! never calls `reset` on a sub-environment itself. `reset(Some(seed))`
 //! seeds sub-environment `i` with `seed + i`.
 //!
-//! Each sub-environment of a scheduled id keeps its own schedule counter:
-//! with `n` copies of `cartpole-ns`, copy `i` changes at *its own* episodes
-//! 500 and 1000 (about `500·n` episodes in all). A runner that wants one
-//! global count should use one environment, or give each copy a schedule
-//! with change points divided by `n`.
+//! Each sub-environment of a scheduled id keeps its own schedule counter by
+//! default: with `n` copies of `cartpole-ns`, copy `i` changes at *its own*
+//! episodes 500 and 1000 (about `500·n` episodes in all).
+//! [`SyncVectorEnv::share_schedule`] makes them count together instead (the
+//! change comes at the 500th episode started by any copy; each copy switches
+//! at its next reset).
 //!
 //! ```
 //! use nsrl_envs::{vector::{SyncVectorEnv, VectorEnv}, Action};
@@ -39,6 +40,7 @@
 //! ```
 
 use crate::env::{Action, Env, EnvError, Info};
+use crate::schedule::SharedCounter;
 use crate::space::Space;
 
 /// A finished episode, reported on the step that ends it.
@@ -149,6 +151,28 @@ impl SyncVectorEnv {
     /// The sub-environments (for ground truth and hidden parameters).
     pub fn envs(&self) -> &[Box<dyn Env>] {
         &self.envs
+    }
+
+    /// Makes every sub-environment's schedule count on one shared counter,
+    /// so change points count the episodes (or steps) of all of them
+    /// together (see [`SharedCounter`]). Call it before the first `reset`;
+    /// every sub-environment must have a schedule.
+    pub fn share_schedule(&mut self) -> Result<SharedCounter, EnvError> {
+        if self.started {
+            return Err(EnvError::Config(
+                "share_schedule must be called before the vector env's first reset".into(),
+            ));
+        }
+        let counter = SharedCounter::new();
+        for (i, e) in self.envs.iter_mut().enumerate() {
+            if !e.share_schedule_counter(&counter) {
+                return Err(EnvError::Config(format!(
+                    "sub-environment {i} ('{}') has no schedule to share",
+                    e.id()
+                )));
+            }
+        }
+        Ok(counter)
     }
 }
 
@@ -287,5 +311,31 @@ mod tests {
         }
         // (stage of the finished episode, stage in force after the autoreset)
         assert_eq!(ends, vec![(0, 0), (0, 1), (1, 1)]);
+    }
+
+    #[test]
+    fn a_shared_schedule_counts_the_episodes_of_all_sub_envs() {
+        // Change at episode 4 counted over both copies: exactly the 4
+        // episodes started first (2 by the initial reset, 2 autoresets) run
+        // under stage 0, every later one under stage 1.
+        let ov: crate::registry::EnvOverrides = serde_json::from_str(
+            r#"{"schedule": {"stages": [{"gravity": 9.8}, {"gravity": 20.0}], "change_points": [4]}}"#,
+        )
+        .unwrap();
+        let mut v = SyncVectorEnv::make_with("cartpole", 2, 0, &ov).unwrap();
+        let counter = v.share_schedule().unwrap();
+        v.reset(Some(0)).unwrap();
+        assert!(v.share_schedule().is_err());
+        let mut stages = vec![];
+        while stages.len() < 12 {
+            let s = v.step(&[Action::Discrete(0), Action::Discrete(1)]).unwrap();
+            stages.extend(s.episode.iter().flatten().map(|e| e.stage));
+        }
+        assert_eq!(stages.iter().filter(|&&s| s == 0).count(), 4, "{stages:?}");
+        assert_eq!(v.stages(), vec![1, 1]);
+        // Episodes started = 2 (initial) + one autoreset per finished episode.
+        assert_eq!(counter.get(), 2 + stages.len() as u64);
+        let mut plain = SyncVectorEnv::make("cartpole", 1, 0).unwrap();
+        assert!(plain.share_schedule().is_err());
     }
 }

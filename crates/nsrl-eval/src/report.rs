@@ -202,19 +202,25 @@ fn plot_rewards(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
     let w = ((input.episodes / 50).max(1) as usize).min(25);
     let bands: Vec<Vec<(f64, f64, f64)>> =
         input.methods.iter().map(|m| band(&m.returns, w)).collect();
-    let ymax = bands
-        .iter()
-        .flatten()
-        .map(|b| b.2)
-        .filter(|x| x.is_finite())
-        .fold(1.0_f64, f64::max)
-        * 1.05;
-    let ymin = bands
-        .iter()
-        .flatten()
-        .map(|b| b.1)
-        .filter(|x| x.is_finite())
-        .fold(0.0_f64, f64::min);
+    // The axis spans the returns actually seen; bands are clipped to it (a
+    // t-interval over few seeds can reach past what any episode can score).
+    let all = || {
+        input
+            .methods
+            .iter()
+            .flat_map(|m| m.returns.iter().flatten())
+            .copied()
+            .filter(|x| x.is_finite())
+    };
+    let lo = all().fold(f64::INFINITY, f64::min);
+    let hi = all().fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo, hi)
+    } else {
+        (0.0, 1.0)
+    };
+    let ymin = lo.min(0.0);
+    let ymax = hi + 0.05 * (hi - ymin);
     let xmax = input.episodes.max(1) as f64;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -254,16 +260,16 @@ fn plot_rewards(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
         let mut poly: Vec<(f64, f64)> = b
             .iter()
             .enumerate()
-            .map(|(t, v)| (t as f64, v.2.min(ymax)))
+            .map(|(t, v)| (t as f64, v.2.min(hi)))
             .collect();
         poly.extend(
             b.iter()
                 .enumerate()
                 .rev()
-                .map(|(t, v)| (t as f64, v.1.max(ymin))),
+                .map(|(t, v)| (t as f64, v.1.max(lo))),
         );
         chart
-            .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.15).filled())))
+            .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.12).filled())))
             .map_err(&e)?;
         let label = if m.oracle {
             format!("{} (oracle)", m.name)

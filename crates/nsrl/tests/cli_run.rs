@@ -123,6 +123,25 @@ fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
         if m == "ppo" {
             assert_eq!(det.len(), 1, "ppo detects nothing");
         }
+        let rec: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+        let a = &rec["adapter"];
+        let n = |k: &str| a[k].as_u64().unwrap();
+        assert_eq!(
+            n("changes") as usize,
+            det.len() - 1,
+            "{m}: the adapter acts on every declared change"
+        );
+        if m == "darl-oracle" {
+            // After the first change every minibatch goes through the solver.
+            assert!(
+                n("full") + n("norm_dropped") + n("fallback") > 0,
+                "{m}: {a}"
+            );
+        }
+        if m == "gem" {
+            assert!(n("projected") > 0, "{m}: {a}");
+        }
     }
     // darl-plus sees the masspole ×100 change in the dynamics at once
     // (findings/dynamics-residual-study.md: q ≥ 10^5.6 at the first changed

@@ -29,7 +29,9 @@ fn as_images(x: &Tensor, (c, h, w): (usize, usize, usize)) -> Result<Tensor> {
 /// padding 1 ("same"-style, as in the universe-starter-agent ViZDoom nets), so
 /// a 1×64×80 frame goes 32×40 → 16×20 → 8×10 → 4×5, i.e. 320 features into the
 /// linear layer. Variables: `conv1`..`conv4`, `head` (each with `weight`,
-/// `bias`). Accepts `(b, c, h, w)` or flat `(b, c·h·w)` input.
+/// `bias`). Accepts `(b, c, h, w)` or flat `(b, c·h·w)` input in c-h-w order
+/// (nsrl's envs give images as h×w×c: permute them first, as the pixel PPO
+/// test does; with one channel the two orders agree).
 #[derive(Clone, Debug)]
 pub struct ThesisEncoder {
     convs: Vec<Conv2d>,

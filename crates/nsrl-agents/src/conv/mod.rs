@@ -6,32 +6,40 @@
 //! candle 0.11.1 (the newest release on crates.io when this was written)
 //! has two problems for pixel-based RL on CPU:
 //!
-//! * **Speed.** Its CPU backward pass runs the input gradient through a
-//!   direct (non-im2col) `conv_transpose2d` kernel and the weight gradient as a
-//!   convolution whose "kernel" is the whole output gradient. The thesis's
-//!   4-layer encoder (3×3, 16 maps, stride 2, input 1×64×80, batch 64) took
-//!   about 171 ms per forward + backward + Adam step with one thread, against
-//!   20 ms for PyTorch.
+//! * **Speed.** Its CPU `conv2d` and `conv_transpose2d` are direct loop
+//!   kernels (no im2col, no gemm), and its backward runs the input gradient
+//!   as a transposed convolution and the weight gradient as a dilated
+//!   convolution whose "kernel" is the whole output gradient, both direct.
+//!   The thesis's 4-layer encoder (3×3, 16 maps, stride 2, input 1×64×80,
+//!   batch 64) took about 171 ms per forward + backward + Adam step with one
+//!   thread, against 20 ms for PyTorch (issue 7; `nsrl bench conv` measures
+//!   both implementations).
 //! * **Strided shapes.** Its `Conv2D` backward (`backprop.rs`) derives the
-//!   `output_padding` of the input gradient from the *height* only and reuses
-//!   it for the width, so a stride-2 convolution whose height and width leave
-//!   different remainders (for example 6×7 with kernel 3 and padding 0) fails
-//!   with a shape mismatch or gives a wrongly sized gradient (candle issue
-//!   #1212 reports the same symptom).
+//!   `output_padding` of the input gradient from the *height* only and uses
+//!   it for the width too, so a stride-2 convolution whose height and width
+//!   leave different remainders fails in `backward` with a shape mismatch:
+//!   checked on 0.11.1, 6×7 (kernel 3, padding 0), 61×80 and 33×34 (kernel 7,
+//!   padding 3) fail ("shape mismatch in add, lhs: [2, 3, 6, 7], rhs: [2, 3,
+//!   6, 8]"), while 60×80 and 64×80 work. candle issue #1212 (closed) reports
+//!   the same symptom. The upstream fix is to compute `output_padding` per
+//!   dimension; candle's `conv_transpose2d` takes one value for both, so the
+//!   fix also needs a per-dimension `output_padding` there.
 //!
 //! Here every product is an im2col + `gemm` (the same `gemm` crate candle
-//! uses): forward `y = W · im2col(x)`, input gradient
+//! uses for its matmul): forward `y = W · im2col(x)`, input gradient
 //! `gx = col2im(Wᵀ · gy)`, weight gradient `gW = gy · im2col(x)ᵀ`. The three
 //! products form one candle [`CustomOp2`](candle_core::CustomOp2) whose
-//! backward is again one of the three (see `op.rs`), so shapes come from the
+//! backward is again one of the three (`op.rs`), so shapes come from the
 //! forward geometry and cannot drift, whatever the input size, stride,
-//! padding, kernel or batch. The op is self-contained (it depends only on
-//! candle's public custom-op API and `gemm`), so it could be offered upstream
-//! as candle's CPU conv backward; the smaller upstream fix for the shape bug
-//! alone is to compute `output_padding` per dimension.
+//! padding, kernel or batch. A layer (`act(conv(x) + b)`) is one fused op
+//! (`fused.rs`): bias and ReLU are applied in place, their backward is one
+//! pass, and a convolution keeps its im2col matrices for the weight gradient.
+//! The ops use only candle's public custom-op API and `gemm`, so they could
+//! be offered upstream as candle's CPU convolution.
 //!
 //! On non-CPU devices [`conv2d`] and [`conv_transpose2d`] fall back to
-//! candle's own kernels (cuDNN / CUDA), which do not share these problems.
+//! candle's own kernels, including its backward and therefore its
+//! strided-shape bug (not tested here: no GPU).
 //!
 //! # Example
 //!

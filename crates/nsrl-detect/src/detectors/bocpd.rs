@@ -18,8 +18,13 @@
 //!   length exceeds mean + 3·std (population) of the previous windows'
 //!   maxima, with at least 3 previous windows. This rule reacts to *growth*
 //!   of the run length (LLCD's observation that latent states after a change
-//!   look random and i.i.d.); on an i.i.d. stream the maxima are all
-//!   `window − 1` and it never fires.
+//!   look random and i.i.d.); on an i.i.d. stream the maxima all equal
+//!   `window` and it never fires. Nor did it fire on any synthetic stream
+//!   tried (periodic outliers of +20 or +1000, a staircase, an AR(1) drifting
+//!   mean with tight noise, each followed by i.i.d. N(0, 1)): with one
+//!   Normal–Gamma run the MAP returns to the long run within a few steps,
+//!   so every window's maximum stays at `window`. It is kept as the
+//!   faithful LLCD rule; its use is on world-model latents.
 //!
 //! The predictive distribution p(x_{t+1} | x_{1:t}) (for the LLCD adapter)
 //! is [`BocpdDetector::predictive_moments`] (moment-matched Gaussian) and

@@ -90,8 +90,10 @@ pub struct Transition {
 
 /// A one-step dynamics model fitted on a reference set of episodes.
 pub trait DynamicsModel: Send + std::fmt::Debug {
-    /// Output dimensions (residual components).
+    /// Output dimensions (residual components) = the state dimension.
     fn output_dim(&self) -> usize;
+    /// The action dimension the model expects.
+    fn action_dim(&self) -> usize;
     /// Number of fitted parameters per output (for degrees of freedom).
     fn n_params(&self) -> usize;
     /// Residuals (target − prediction) of each transition under the current
@@ -349,6 +351,9 @@ impl DynamicsModel for LinearModel {
     fn output_dim(&self) -> usize {
         self.state_dim
     }
+    fn action_dim(&self) -> usize {
+        self.action_dim
+    }
     fn n_params(&self) -> usize {
         self.p()
     }
@@ -588,7 +593,20 @@ impl DynamicsResidual {
             DetectError::Input("dynamics-residual: state_dim is 0 and no model was given".into())
         })?;
         let d = model.output_dim();
+        let ad = model.action_dim();
         for (i, t) in episode.iter().enumerate() {
+            if t.a.len() != ad
+                || t.a
+                    .iter()
+                    .chain(&t.s)
+                    .chain(&t.s_next)
+                    .any(|v| !v.is_finite())
+            {
+                return Err(DetectError::Input(format!(
+                    "dynamics-residual: transition {i} has an action of {} values (expected {ad}) or a non-finite value",
+                    t.a.len()
+                )));
+            }
             if t.s.len() != d || t.s_next.len() != d {
                 return Err(DetectError::Input(format!(
                     "dynamics-residual: transition {i} has states of {} and {} values, expected {d}",

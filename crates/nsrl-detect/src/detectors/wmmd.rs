@@ -1,12 +1,12 @@
 //! WMMD, the weighted-MMD two-sample test baseline (thesis Tables 4.1, 5.1,
-//! ref. [220]), over a vector stream: weighted MMD² ([`crate::stats::wmmd`])
+//! ref. \[220\]), over a vector stream: weighted MMD² ([`crate::stats::wmmd`])
 //! between the last `window` rows (weights decaying with age by `decay` per
 //! row, so the newest rows count most) and the `window` rows before them
 //! (uniform weights), a permutation p-value (values permuted, weights kept
 //! in place), alarm at p < α; tested every `stride` rows; after an alarm
 //! the window restarts. Median-heuristic bandwidth.
 //!
-//! The definition of the weights in [220] could not be checked (the paper
+//! The definition of the weights in \[220\] could not be checked (the paper
 //! was not available); this recency weighting is nsrl's choice. Defaults
 //! (w 50, stride 25, decay 0.97, 200 permutations, α 0.01) keep about one
 //! false alarm per 2 500 rows of a stationary stream.

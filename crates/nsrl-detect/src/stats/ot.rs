@@ -32,7 +32,7 @@ use crate::util::sq_dist;
 
 const NONE: usize = usize::MAX;
 
-/// Exact assignment: minimises Σ_i cost[i][σ(i)] over permutations σ of an
+/// Exact assignment: minimises Σ_i cost(i, σ(i)) over permutations σ of an
 /// n × n row-major cost matrix; returns the total cost.
 pub fn assignment_cost(cost: &[f64], n: usize) -> f64 {
     let col4row = assignment(cost, n);

@@ -5,7 +5,7 @@
 //! WMMD² = Σ_ii' w_i w_i' k(x_i, x_i') + Σ_jj' v_j v_j' k(y_j, y_j')
 //!         − 2 Σ_ij w_i v_j k(x_i, y_j)     (RBF kernel as in [`super::mmd`]).
 //!
-//! The thesis cites WMMD [220] without defining the weights and the paper
+//! The thesis cites WMMD \[220\] without defining the weights and the paper
 //! could not be read; nsrl's choice (documented in the `wmmd` detector):
 //! weights belong to positions in the window (recency), so the permutation
 //! test permutes the values and keeps the weights in place. With uniform

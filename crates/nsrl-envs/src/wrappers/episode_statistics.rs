@@ -12,7 +12,7 @@
 //! ```
 
 use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
-use crate::schedule::Schedule;
+use crate::schedule::{Schedule, SharedCounter};
 use crate::space::Space;
 
 /// Adds the finished episode's `(return, length)` to `info.episode`.
@@ -93,6 +93,9 @@ impl<E: Env> Env for EpisodeStatistics<E> {
     }
     fn episodes_started(&self) -> Option<u64> {
         self.inner.episodes_started()
+    }
+    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
+        self.inner.share_schedule_counter(counter)
     }
     fn max_episode_steps(&self) -> Option<u64> {
         self.inner.max_episode_steps()

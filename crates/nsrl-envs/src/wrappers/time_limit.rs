@@ -13,7 +13,7 @@
 //! ```
 
 use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
-use crate::schedule::Schedule;
+use crate::schedule::{Schedule, SharedCounter};
 use crate::space::Space;
 
 /// Truncates episodes after a fixed number of steps.
@@ -107,6 +107,9 @@ impl<E: Env> Env for TimeLimit<E> {
     }
     fn episodes_started(&self) -> Option<u64> {
         self.inner.episodes_started()
+    }
+    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
+        self.inner.share_schedule_counter(counter)
     }
     fn max_episode_steps(&self) -> Option<u64> {
         Some(match self.inner.max_episode_steps() {

@@ -63,7 +63,26 @@ fn images(shape: (usize, usize, usize, usize), seed: u64) -> candle_core::Result
 }
 
 /// Milliseconds per forward + backward + Adam step of `w` on `imp`.
-fn time_step(w: Workload, imp: ConvImpl, warmup: usize, iters: usize) -> candle_core::Result<f64> {
+/// CPU time of the calling thread in seconds (user + system), from
+/// `/proc/thread-self/stat` in clock ticks of 1/100 s (Linux's USER_HZ);
+/// `None` off Linux. Less disturbed than wall time when other processes
+/// compete for the cores.
+fn thread_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // Fields after the ")" closing the command name: state is field 3, utime 14, stime 15.
+    let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = rest.get(11)?.parse::<f64>().ok()? + rest.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// Wall-clock and thread-CPU milliseconds per forward + backward + Adam step
+/// of `w` on `imp`.
+fn time_step(
+    w: Workload,
+    imp: ConvImpl,
+    warmup: usize,
+    iters: usize,
+) -> candle_core::Result<(f64, Option<f64>)> {
     let dev = Device::Cpu;
     let (map, vb): (VarMap, _) = seeded_var_builder(0, DType::F32, &dev);
     let loss_fn: Box<dyn Fn() -> candle_core::Result<Tensor>> = match w {
@@ -92,11 +111,15 @@ fn time_step(w: Workload, imp: ConvImpl, warmup: usize, iters: usize) -> candle_
     for _ in 0..warmup {
         step()?;
     }
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), thread_cpu_s());
     for _ in 0..iters {
         step()?;
     }
-    Ok(t0.elapsed().as_secs_f64() * 1e3 / iters as f64)
+    let wall = t0.elapsed().as_secs_f64() * 1e3 / iters as f64;
+    let cpu = c0
+        .zip(thread_cpu_s())
+        .map(|(a, b)| (b - a) * 1e3 / iters as f64);
+    Ok((wall, cpu))
 }
 
 /// `torch.optim.Adam` over candle variables, through nsrl's flat [`Adam`]
@@ -212,8 +235,12 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
             continue;
         }
         match time_step(w, imp, warmup, iters) {
-            Ok(ms) => {
+            Ok((ms, cpu)) => {
                 out.insert(key.into(), ((ms * 100.0).round() / 100.0).into());
+                if let Some(c) = cpu {
+                    let cpu_key = key.replace("_ms", "_cpu_ms");
+                    out.insert(cpu_key, ((c * 10.0).round() / 10.0).into());
+                }
             }
             // candle's own backward can fail on some shapes (issue #1212);
             // report that instead of a time.

@@ -5,7 +5,7 @@
 //! of each statistic and detector at the sizes the thesis uses.
 
 use super::eval::{parse_times, score_json};
-use super::stat::read_csv;
+use super::stat::{emit, read_csv};
 use anyhow::{bail, Result};
 use clap::Args;
 use nsrl_detect::registry::{build_detector, list_detectors, parse_options};
@@ -57,13 +57,16 @@ fn list() {
             Structure::PerRow => "one update per row",
             Structure::PerEpisode => "one update per episode",
         };
-        println!("{}\n  {}\n  rows: {} ({unit})", d.id, d.summary, d.rows);
+        emit(format!(
+            "{}\n  {}\n  rows: {} ({unit})",
+            d.id, d.summary, d.rows
+        ));
         if let Some(m) = d.defaults.as_object() {
             for (k, v) in m {
-                println!("  --set {k}={v}");
+                emit(format!("  --set {k}={v}"));
             }
         }
-        println!();
+        emit("");
     }
 }
 
@@ -100,7 +103,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
         if let Some(e) = al.episode {
             o["episode"] = json!(e);
         }
-        println!("{o}");
+        emit(o);
     }
     let times: Vec<i64> = alarms
         .iter()
@@ -122,7 +125,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
         }
         summary["tolerance"] = json!(a.tolerance);
     }
-    println!("{summary}");
+    emit(summary);
     Ok(())
 }
 

@@ -7,6 +7,14 @@
 //! produced the step. Every user error (unknown id, unknown or out-of-range
 //! parameter, malformed state or actions file, action outside the space)
 //! comes back as an `Err` naming the cause and the allowed values.
+//!
+//! `bench env` prints one JSON line per environment: steps per second of one
+//! environment (`single_steps_per_s`) and of a `SyncVectorEnv`
+//! (`vector_steps_per_s`, `vector_num_envs` copies), each also per second of
+//! this thread's CPU time (`*_per_cpu_s`, which does not depend on how busy a
+//! shared machine is), and the process's peak resident memory. Actions are
+//! drawn from the action space in advance, so the figures time the
+//! environment and its wrappers only.
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, Write};
@@ -323,6 +331,13 @@ fn thread_cpu_s() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
+/// Peak resident memory of this process in KiB (Linux `VmHWM`), or `None`.
+fn peak_rss_kib() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
 /// `(steps per wall-clock second, steps per CPU second)` of `f`.
 fn timed(steps: u64, f: impl FnOnce() -> anyhow::Result<()>) -> anyhow::Result<(f64, Option<f64>)> {
     let c0 = thread_cpu_s();
@@ -382,6 +397,7 @@ fn bench_one(id: &str, steps: u64, num_envs: usize) -> anyhow::Result<serde_json
         "vector_num_envs": num_envs,
         "vector_steps_per_s": vector.round(),
         "vector_steps_per_cpu_s": vector_cpu.map(f64::round),
+        "peak_rss_kib": peak_rss_kib(),
     }))
 }
 

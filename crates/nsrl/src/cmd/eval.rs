@@ -2,6 +2,7 @@
 //! a detection in [c − pre, c + tolerance] of an unmatched change is a hit)
 //! and prints precision, recall, F1, delays and false alarms as JSON.
 
+use super::stat::emit;
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use nsrl_eval::matching::{score, DetectionScore};
@@ -71,7 +72,7 @@ pub fn run(c: EvalCmd) -> Result<()> {
             let det = parse_times("--detections", &a.detections)?;
             let truth = parse_times("--truth", &a.truth)?;
             let s = score(&det, &truth, a.pre, a.tolerance);
-            println!("{}", score_json(&s));
+            emit(score_json(&s));
             Ok(())
         }
     }

@@ -66,6 +66,20 @@ pub struct TwoSample {
     groups: Option<String>,
 }
 
+/// Prints one line on stdout; a closed pipe (e.g. `| head`) ends the
+/// program quietly instead of panicking as `println!` does.
+pub(crate) fn emit(line: impl std::fmt::Display) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = writeln!(out, "{line}") {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to stdout: {e}");
+        std::process::exit(2);
+    }
+}
+
 /// A numeric CSV table: rows of equal width.
 pub(crate) struct Table {
     /// The data rows.
@@ -153,7 +167,10 @@ fn read_groups(spec: &str, n_a: usize, n_b: usize) -> Result<(Vec<i64>, Vec<i64>
     Ok((read(fa.trim(), n_a)?, read(fb.trim(), n_b)?))
 }
 
-fn load_pair(a: &str, b: &str) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+/// Two samples of rows.
+type Pair = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+fn load_pair(a: &str, b: &str) -> Result<Pair> {
     let (ta, tb) = (read_csv(a)?, read_csv(b)?);
     let (da, db) = (ta.rows[0].len(), tb.rows[0].len());
     if da != db {
@@ -214,6 +231,6 @@ pub fn run(c: StatCmd) -> Result<()> {
             json!({"statistic": r.statistic, "df": r.df, "p_value": r.p_value})
         }
     };
-    println!("{out}");
+    emit(out);
     Ok(())
 }

@@ -226,7 +226,7 @@ pub struct DarlPlusOptions {
 impl Default for DarlPlusOptions {
     fn default() -> Self {
         Self {
-            refractory_episodes: 25,
+            refractory_episodes: 50,
             confirm: 3,
             null_margin: 0.9,
             detector: DynamicsResidualConfig::default(),

@@ -137,7 +137,16 @@ pub fn thesis_numbers(cfg: &ExperimentConfig, method: &str) -> (Option<f64>, Opt
         return (None, None);
     }
     match method {
-        "darl" => (Some(1.0), Some("{508, 1021}".into())),
+        // Table 3.6 gives DARL's F1 per window S (CartPole); S = 250 is
+        // Table 3.3's setting, with Table 3.5's detected points.
+        "darl" => match cfg.darl.policy_window {
+            250 => (Some(1.0), Some("{508, 1021}".into())),
+            100 => (Some(0.67), None),
+            150 => (Some(0.5), None),
+            200 => (Some(0.8), None),
+            300 | 350 => (Some(1.0), None),
+            _ => (None, None),
+        },
         "crl-unsup" => (Some(1.0), Some("{502, 1003}".into())),
         "odcp" => (Some(0.67), None),
         "darl-policy-only" => (Some(0.36), None),

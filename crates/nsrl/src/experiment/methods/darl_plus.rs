@@ -35,7 +35,12 @@
 //! consecutive ones have about 1/(n + 1)^confirm; a real change costs
 //! `confirm − 1` episodes of delay (3 by default). After a declared change
 //! the reference restarts from the confirming episodes, and no new change is
-//! declared for `refractory_episodes` episodes.
+//! declared for `refractory_episodes` episodes (50): the agent relearns for
+//! tens of episodes after a change, its states move while the fresh
+//! reference is still small, and the first 3-seed run of the frozen rule
+//! (refractory 25) raised its false alarms 26–60 episodes after a change
+//! (and one at 1271). Two real changes less than 50 episodes apart would be
+//! merged into one; the presets' closest are 150 apart.
 //!
 //! **And a margin over the empirical null.** An anomalous episode must beat
 //! the reference's worst leave-one-out episode by `null_margin` in log₁₀ q
