@@ -11,7 +11,7 @@ results at 1e-8 (the stored references have 10 significant digits).
 
 With --bench it instead times the two `nsrl bench conv` workloads in PyTorch
 on one thread (the comparison figures of issue 7) and prints them as JSON:
-wall-clock and thread-CPU milliseconds per forward + backward + Adam step.
+wall-clock and process-CPU milliseconds per forward + backward + Adam step.
 
 Usage:  python3 scripts/gen_conv_reference.py            # write the data
         python3 scripts/gen_conv_reference.py --bench    # time PyTorch
@@ -158,13 +158,13 @@ def bench():
             opt.zero_grad()
             loss_fn(model, x).backward()
             opt.step()
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(iters):
             opt.zero_grad()
             loss_fn(model, x).backward()
             opt.step()
         wall = (time.perf_counter() - t0) / iters * 1e3
-        cpu = (time.thread_time() - c0) / iters * 1e3
+        cpu = (time.process_time() - c0) / iters * 1e3
         return wall, cpu
 
     x = torch.rand(64, 1, 64, 80)

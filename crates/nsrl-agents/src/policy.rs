@@ -79,6 +79,17 @@ pub struct NetConfig {
     /// 1..=4096; unused without an encoder.
     #[serde(default = "default_encoder_features")]
     pub encoder_features: usize,
+    /// Whether the value loss trains the shared encoder too (true, the usual
+    /// shared trunk) or only the critic's own layers (false: the critic
+    /// reads detached features; the conv engineer's pixel-CartPole study
+    /// found a value-trained trunk can collapse the policy). Unused without
+    /// an encoder.
+    #[serde(default = "default_true")]
+    pub critic_trains_encoder: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_encoder_features() -> usize {
@@ -105,6 +116,7 @@ impl Default for NetConfig {
             log_std_init: 0.0,
             encoder: EncoderKind::None,
             encoder_features: 64,
+            critic_trains_encoder: true,
         }
     }
 }
@@ -781,9 +793,18 @@ impl ActorCritic {
 
     /// The critic's values `[B]` as a candle graph.
     pub fn critic_forward(&self, vars: &[Var], obs: &Tensor) -> Result<Tensor> {
-        Ok(self
-            .mlp(vars, &self.critic, &self.torso(obs)?)?
-            .squeeze(1)?)
+        let feats = self.critic_feats(&self.torso(obs)?);
+        Ok(self.mlp(vars, &self.critic, &feats)?.squeeze(1)?)
+    }
+
+    /// The torso features as the critic sees them (detached when the critic
+    /// must not train the encoder).
+    fn critic_feats(&self, feats: &Tensor) -> Tensor {
+        if self.encoder.is_some() && !self.cfg.critic_trains_encoder {
+            feats.detach()
+        } else {
+            feats.clone()
+        }
     }
 
     /// Log-probabilities, entropies and values of a batch as a candle graph.
@@ -811,7 +832,9 @@ impl ActorCritic {
                 (log_prob, entropy)
             }
         };
-        let value = self.mlp(vars, &self.critic, &feats)?.squeeze(1)?;
+        let value = self
+            .mlp(vars, &self.critic, &self.critic_feats(&feats))?
+            .squeeze(1)?;
         Ok(Evaluated {
             log_prob,
             entropy,

@@ -59,4 +59,33 @@ fn conv_policy_learns_from_pixels_and_checkpoints() {
     let (back, _, _) = Ppo::load(&path).unwrap();
     assert_eq!(back.params(), ppo.params());
     let _ = std::fs::remove_file(path);
+
+    // With `critic_trains_encoder = false` the value loss leaves the
+    // encoder alone: a pure value-loss gradient is zero on encoder entries.
+    let mut cfg2 = back.config().clone();
+    cfg2.net.critic_trains_encoder = false;
+    cfg2.vf_coef = 1.0;
+    let p2 = Ppo::new(cfg2, &obs, &nsrl_envs::Space::discrete(2), 0).unwrap();
+    let r = {
+        let mut v = envs();
+        let mut q = p2.clone();
+        q.collect(&mut v).unwrap()
+    };
+    let mut mb = r.minibatch(&(0..64).collect::<Vec<_>>());
+    mb.advantages.iter_mut().for_each(|a| *a = 0.0); // no policy-loss gradient
+    let g = p2.loss_grad(&mb).unwrap().grad;
+    for e in p2
+        .layout()
+        .entries
+        .iter()
+        .filter(|e| e.name.starts_with("encoder."))
+    {
+        assert!(
+            e.slice(&g).iter().all(|&x| x == 0.0),
+            "{} has a gradient",
+            e.name
+        );
+    }
+    let critic = p2.layout().part_range(nsrl_agents::layout::NetPart::Critic);
+    assert!(g[critic].iter().any(|&x| x != 0.0));
 }

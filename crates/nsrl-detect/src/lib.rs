@@ -30,6 +30,33 @@
 //! }
 //! assert_eq!(alarms, vec![104]); // 5 steps of deviation ≈ 3 − δ reach λ = 10
 //! ```
+//!
+//! Behind `dyn`, by command-line id, fed rows (as `nsrl detect` does):
+//!
+//! ```
+//! use nsrl_detect::{build_detector, registry::parse_options, run_rows};
+//! let opts = parse_options(&["state_dim=1".to_string()]).unwrap();
+//! let mut det = build_detector("dynamics-residual", &opts, 0).unwrap();
+//! // Rows `episode, s, a, s'`: s' = 0.5 s + a, then s' = 0.5 s − a from episode 8.
+//! let mut rows = Vec::new();
+//! for ep in 0..12 {
+//!     let mut s = 0.1;
+//!     for t in 0..80 {
+//!         let a = if (t * 7 + ep) % 3 == 0 { 1.0 } else { -1.0 };
+//!         let s2 = 0.5 * s + if ep < 8 { a } else { -a } + 0.001 * ((t % 5) as f64 - 2.0);
+//!         rows.push(vec![ep as f64, s, a, s2]);
+//!         s = s2;
+//!     }
+//! }
+//! let alarms = run_rows(det.as_mut(), &rows).unwrap();
+//! assert_eq!(alarms.iter().map(|a| a.episode).collect::<Vec<_>>(), vec![Some(8)]);
+//! ```
+//!
+//! Defaults are chosen for a standardised stream. The faithful thesis rules
+//! that test a p-value at every update (`mmd`, `behaviour-w1`,
+//! `surprise-welch` at α = 0.05, and `policy-distance`'s 3σ band) raise false
+//! alarms on stationary streams at about their nominal rate; the tests in
+//! `tests/streams.rs` pin those numbers.
 #![warn(missing_docs)]
 
 pub mod decision;

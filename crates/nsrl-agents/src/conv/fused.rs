@@ -176,6 +176,26 @@ impl CustomOp3 for LayerOp {
                 (gx, gw)
             }
             // y = BwdInput(x, w): gx = Fwd(gz, w), gw = BwdWeight(gz, x).
+            Kind::BwdInput if x.track_op() && w.track_op() => {
+                // Both need im2col(gz): compute it once, in gx's product, and
+                // keep it for gw's.
+                let fwd = LayerOp::new(with(Kind::Fwd), Activation::Identity, true);
+                let no_bias = Tensor::zeros(x.dim(1)?, gz.dtype(), gz.device())?;
+                let gx = fwd.clone().apply(&gz, w, &no_bias)?;
+                let slot = fwd.keep.as_ref();
+                let kept = slot.and_then(|s| s.lock().expect("kept cols poisoned").take());
+                let gw = match kept {
+                    Some(cols) => {
+                        let op = KeptWeightGrad {
+                            conv: with(Kind::BwdWeight),
+                            cols: Arc::new(cols),
+                        };
+                        gz.apply_op2(&x.contiguous()?, op)?
+                    }
+                    None => with(Kind::BwdWeight).apply(&gz, x)?,
+                };
+                (Some(gx), Some(gw))
+            }
             Kind::BwdInput => (
                 x.track_op()
                     .then(|| with(Kind::Fwd).apply(&gz, w))

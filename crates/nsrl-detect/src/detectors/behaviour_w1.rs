@@ -6,6 +6,15 @@
 //! extent δ = W₁(P_{c−1}, P_c) (reported at every update; the adapter uses
 //! it after a change).
 //!
+//! `rule = magnitude` is nsrl's variant from findings/bada-fda-cartpole-study.md
+//! (the p-value floors at 1/(E + 1) for ordinary policy drift as for a 20×
+//! jump, while T itself jumps 16–52× at changes): alarm when T exceeds
+//! `factor` × the median of the previous `history` statistics (no alarm
+//! until `history` are held), then no alarm for `refractory` updates and the
+//! history restarts. There it reached F1 0.73–0.77 on the seeds it was tuned
+//! on and 0.29–0.49 on held-out seeds (the dynamics-residual detector is the
+//! one that held up).
+//!
 //! [`trajectory_features`] and [`RandomEmbedding`] give SPEC's Φ: a fixed,
 //! seeded MLP over per-trajectory features (mean state, action histogram,
 //! return, length). findings/bada-fda-cartpole-study.md found the raw
@@ -119,6 +128,16 @@ impl RandomEmbedding {
     }
 }
 
+/// The decision rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum W1Rule {
+    /// Thesis Alg. 2: permutation p-value ≤ α.
+    PValue,
+    /// T > factor × median of the previous `history` values.
+    Magnitude,
+}
+
 /// Configuration of [`BehaviourW1`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -127,6 +146,14 @@ pub struct BehaviourW1Config {
     pub permutations: usize,
     /// Significance level α in (0, 1); alarm at p ≤ α.
     pub alpha: f64,
+    /// `p-value` (thesis) or `magnitude`.
+    pub rule: W1Rule,
+    /// `magnitude`: the multiple of the median that alarms (> 1).
+    pub factor: f64,
+    /// `magnitude`: previous statistics the median is taken over (≥ 1).
+    pub history: usize,
+    /// `magnitude`: updates without alarms after an alarm.
+    pub refractory: usize,
 }
 
 impl Default for BehaviourW1Config {
@@ -134,6 +161,10 @@ impl Default for BehaviourW1Config {
         Self {
             permutations: 200,
             alpha: 0.05,
+            rule: W1Rule::PValue,
+            factor: 3.0,
+            history: 100,
+            refractory: 100,
         }
     }
 }
@@ -147,6 +178,12 @@ impl BehaviourW1Config {
         if !(self.alpha > 0.0 && self.alpha < 1.0) {
             return Err(bad("alpha", self.alpha, "a number in (0, 1)"));
         }
+        if !(self.factor > 1.0 && self.factor.is_finite()) {
+            return Err(bad("factor", self.factor, "a finite number > 1"));
+        }
+        if self.history < 1 {
+            return Err(bad("history", self.history, "an integer >= 1"));
+        }
         Ok(())
     }
 
@@ -158,6 +195,8 @@ impl BehaviourW1Config {
             seed,
             tests: 0,
             prev: None,
+            past: std::collections::VecDeque::new(),
+            quiet: 0,
             last: Decision::NONE,
         })
     }
@@ -170,6 +209,8 @@ pub struct BehaviourW1 {
     seed: u64,
     tests: u64,
     prev: Option<Vec<Vec<f64>>>,
+    past: std::collections::VecDeque<f64>,
+    quiet: usize,
     last: Decision,
 }
 
@@ -197,14 +238,45 @@ impl BehaviourW1 {
                 .seed
                 .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
             self.tests += 1;
-            let t = wasserstein_test(prev, embeddings, 1, self.cfg.permutations, seed, None)?;
-            let p = t.p_value.unwrap_or(1.0);
-            dec = Decision {
-                changed: p <= self.cfg.alpha,
-                p_value: Some(p),
-                score: Some(t.statistic),
-                extent: Some(t.statistic),
-            };
+            match self.cfg.rule {
+                W1Rule::PValue => {
+                    let t =
+                        wasserstein_test(prev, embeddings, 1, self.cfg.permutations, seed, None)?;
+                    let p = t.p_value.unwrap_or(1.0);
+                    dec = Decision {
+                        changed: p <= self.cfg.alpha,
+                        p_value: Some(p),
+                        score: Some(t.statistic),
+                        extent: Some(t.statistic),
+                    };
+                }
+                W1Rule::Magnitude => {
+                    let w = wasserstein_test(prev, embeddings, 1, 0, seed, None)?.statistic;
+                    let mut changed = false;
+                    if self.quiet > 0 {
+                        self.quiet -= 1;
+                    } else if self.past.len() >= self.cfg.history {
+                        let mut v: Vec<f64> = self.past.iter().copied().collect();
+                        let med = crate::util::median_in_place(&mut v);
+                        changed = w > self.cfg.factor * med;
+                    }
+                    if changed {
+                        self.past.clear();
+                        self.quiet = self.cfg.refractory;
+                    } else {
+                        self.past.push_back(w);
+                        if self.past.len() > self.cfg.history {
+                            self.past.pop_front();
+                        }
+                    }
+                    dec = Decision {
+                        changed,
+                        p_value: None,
+                        score: Some(w),
+                        extent: Some(w),
+                    };
+                }
+            }
         }
         self.prev = Some(embeddings.to_vec());
         self.last = dec;
@@ -224,6 +296,8 @@ impl BehaviourW1 {
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.prev = None;
+        self.past.clear();
+        self.quiet = 0;
         self.tests = 0;
         self.last = Decision::NONE;
     }

@@ -79,25 +79,42 @@ fn kernel_matrix(rows: &[&[f64]], sigma: f64) -> Vec<f64> {
 }
 
 /// MMD²_u from a pooled kernel matrix and the two index sets (NaN when a
-/// side has fewer than two rows).
+/// side has fewer than two rows). Rows outside both sets are ignored.
 pub(crate) fn mmd2_from_kernel(k: &[f64], n: usize, a: &[usize], b: &[usize]) -> f64 {
     let (na, nb) = (a.len(), b.len());
     if na < 2 || nb < 2 {
         return f64::NAN;
     }
-    let block = |p: &[usize], q: &[usize]| -> f64 {
-        let mut s = 0.0;
-        for &i in p {
-            let row = &k[i * n..i * n + n];
-            for &j in q {
-                s += row[j];
-            }
+    // Membership weights: one dense matrix-vector product per call instead
+    // of gathering the three blocks (sequential memory access vectorises).
+    let mut za = vec![0.0; n];
+    let mut zb = vec![0.0; n];
+    for &i in a {
+        za[i] = 1.0;
+    }
+    for &j in b {
+        zb[j] = 1.0;
+    }
+    // Upper triangle only (K is symmetric): each unordered pair once.
+    let (mut saa, mut sab, mut sbb) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        if za[i] == 0.0 && zb[i] == 0.0 {
+            continue;
         }
-        s
-    };
-    let saa = block(a, a) - a.iter().map(|&i| k[i * n + i]).sum::<f64>();
-    let sbb = block(b, b) - b.iter().map(|&i| k[i * n + i]).sum::<f64>();
-    let sab = block(a, b);
+        let row = &k[i * n + i + 1..i * n + n];
+        let (mut ra, mut rb) = (0.0, 0.0);
+        for ((kv, wa), wb) in row.iter().zip(&za[i + 1..]).zip(&zb[i + 1..]) {
+            ra += kv * wa;
+            rb += kv * wb;
+        }
+        if za[i] != 0.0 {
+            saa += 2.0 * ra;
+            sab += rb;
+        } else {
+            sab += ra;
+            sbb += 2.0 * rb;
+        }
+    }
     let (fa, fb) = (na as f64, nb as f64);
     saa / (fa * (fa - 1.0)) + sbb / (fb * (fb - 1.0)) - 2.0 * sab / (fa * fb)
 }

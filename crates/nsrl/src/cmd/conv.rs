@@ -63,19 +63,19 @@ fn images(shape: (usize, usize, usize, usize), seed: u64) -> candle_core::Result
 }
 
 /// Milliseconds per forward + backward + Adam step of `w` on `imp`.
-/// CPU time of the calling thread in seconds (user + system), from
-/// `/proc/thread-self/stat` in clock ticks of 1/100 s (Linux's USER_HZ);
-/// `None` off Linux. Less disturbed than wall time when other processes
-/// compete for the cores.
-fn thread_cpu_s() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+/// CPU time of this process in seconds (user + system, all threads: candle
+/// runs some kernels on its worker pool), from `/proc/self/stat` in clock
+/// ticks of 1/100 s (Linux's USER_HZ); `None` off Linux. Less disturbed than
+/// wall time when other processes compete for the cores.
+fn process_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
     // Fields after the ")" closing the command name: state is field 3, utime 14, stime 15.
     let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
     let ticks = rest.get(11)?.parse::<f64>().ok()? + rest.get(12)?.parse::<f64>().ok()?;
     Some(ticks / 100.0)
 }
 
-/// Wall-clock and thread-CPU milliseconds per forward + backward + Adam step
+/// Wall-clock and process-CPU milliseconds per forward + backward + Adam step
 /// of `w` on `imp`.
 fn time_step(
     w: Workload,
@@ -111,13 +111,13 @@ fn time_step(
     for _ in 0..warmup {
         step()?;
     }
-    let (t0, c0) = (Instant::now(), thread_cpu_s());
+    let (t0, c0) = (Instant::now(), process_cpu_s());
     for _ in 0..iters {
         step()?;
     }
     let wall = t0.elapsed().as_secs_f64() * 1e3 / iters as f64;
     let cpu = c0
-        .zip(thread_cpu_s())
+        .zip(process_cpu_s())
         .map(|(a, b)| (b - a) * 1e3 / iters as f64);
     Ok((wall, cpu))
 }

@@ -158,15 +158,24 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     use nsrl_detect::stats::{bocpd::Bocpd, mmd, ot, welch};
     let q = a.quick;
     let reps = |full: usize| if q { 1.max(full / 20) } else { full };
-    let emit = |name: &str, size: &str, per_call: f64| {
-        println!(
-            "{}",
-            json!({"bench": name, "size": size, "seconds": per_call, "us": per_call * 1e6})
-        );
+    // Python reference points measured on this hardware (DESIGN.md).
+    let reference = |name: &str| match name {
+        "mmd2 permutation test" => Some("NumPy: about 1 s"),
+        "w1 permutation test" => Some("POT: about 70 ms"),
+        "adwin update" => Some("river: about 0.14 us"),
+        "page-hinkley update" => Some("river: about 0.8 us"),
+        _ => None,
+    };
+    let report = |name: &str, size: &str, per_call: f64| {
+        let mut o = json!({"bench": name, "size": size, "seconds": per_call, "us": per_call * 1e6});
+        if let Some(r) = reference(name) {
+            o["python_reference"] = json!(r);
+        }
+        emit(o);
     };
     let (x, y) = (gaussian(500, 4, 0.0, 1), gaussian(500, 4, 0.0, 2));
     let perms = if q { 20 } else { 200 };
-    emit(
+    report(
         "mmd2 permutation test",
         &format!("2x500x4, {perms} permutations"),
         time(reps(5), || {
@@ -174,14 +183,14 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }),
     );
     let (ea, eb) = (gaussian(64, 8, 0.0, 3), gaussian(64, 8, 0.0, 4));
-    emit(
+    report(
         "w1 permutation test",
         &format!("2x64x8, {perms} permutations"),
         time(reps(20), || {
             ot::wasserstein_test(&ea, &eb, 1, perms, 0, None).unwrap();
         }),
     );
-    emit(
+    report(
         "w1 exact, equal sizes",
         "64 vs 64, dim 8",
         time(reps(500), || {
@@ -189,7 +198,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }),
     );
     let ec = gaussian(50, 8, 0.0, 5);
-    emit(
+    report(
         "w1 exact, unequal sizes",
         "64 vs 50, dim 8",
         time(reps(200), || {
@@ -200,7 +209,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         ea.iter().map(|r| r[0]).collect(),
         eb.iter().map(|r| r[0]).collect(),
     );
-    emit(
+    report(
         "welch",
         "64 vs 64",
         time(reps(10_000), || {
@@ -215,7 +224,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         b.update(p);
     }
     let mut i = 1000;
-    emit(
+    report(
         "bocpd update",
         "dim 30, 1000 run lengths",
         time(reps(100), || {
@@ -226,7 +235,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let scal = gaussian(100_000, 1, 0.0, 7);
     let n_scal = if q { 10_000 } else { 100_000 };
     let mut ad = adwin::AdwinConfig::default().build(0)?;
-    emit(
+    report(
         "adwin update",
         "scalar",
         time(1, || {
@@ -236,7 +245,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }) / n_scal as f64,
     );
     let mut ph = page_hinkley::PageHinkleyConfig::default().build(0)?;
-    emit(
+    report(
         "page-hinkley update",
         "scalar",
         time(1, || {
@@ -246,7 +255,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }) / n_scal as f64,
     );
     let mut cu = cusum::CusumConfig::default().build(0)?;
-    emit(
+    report(
         "cusum update",
         "scalar",
         time(1, || {
@@ -263,7 +272,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         det.update(e)?;
     }
     let mut k = 0;
-    emit(
+    report(
         "mmd detector update",
         &format!("w=5 episodes x 100 states, dim 4, 250/side, {perms} permutations"),
         time(reps(5), || {
@@ -295,7 +304,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         dr.update(e)?;
     }
     let mut k = 50;
-    emit(
+    report(
         "dynamics-residual update",
         "200 transitions, state 4, action 1",
         time(reps(200), || {
@@ -305,7 +314,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     );
     let mut od = odcp::OdcpConfig::default().build(0)?;
     let orows = gaussian(400, 3, 0.0, 8);
-    emit(
+    report(
         "odcp update (amortised)",
         "dim 3, window 30..120, test every 9 rows, 199 permutations",
         time(1, || {

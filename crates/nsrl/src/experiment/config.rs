@@ -185,6 +185,8 @@ pub struct DarlOptions {
     pub memory_states: usize,
     /// At most this many stored policies (the oldest is dropped). 1..=64.
     pub max_memories: usize,
+    /// Use the norm constraint of Eq. 3.12 (true: DARL as written).
+    pub norm_constraint: bool,
 }
 
 impl Default for DarlOptions {
@@ -200,6 +202,7 @@ impl Default for DarlOptions {
             refractory_episodes: 5,
             memory_states: 256,
             max_memories: 8,
+            norm_constraint: true,
         }
     }
 }
@@ -213,6 +216,9 @@ pub struct DarlPlusOptions {
     /// Consecutive anomalous episodes needed to declare a change (1 = the
     /// single-episode rule of the study). 1..=100.
     pub confirm: usize,
+    /// DARL's adapter with (true) or without (false) the norm constraint of
+    /// Eq. 3.12; the other adapter options are `[darl]`'s.
+    pub norm_constraint: bool,
     /// An anomalous episode's log₁₀ q must exceed the empirical null (the
     /// reference episodes' largest leave-one-out log₁₀ q) by this much.
     /// 0..=10.
@@ -229,6 +235,7 @@ impl Default for DarlPlusOptions {
             refractory_episodes: 50,
             confirm: 3,
             null_margin: 0.9,
+            norm_constraint: true,
             detector: DynamicsResidualConfig::default(),
         }
     }

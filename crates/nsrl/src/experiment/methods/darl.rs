@@ -174,12 +174,14 @@ pub struct DarlAdapter {
     memory_states: usize,
     rng: ChaCha8Rng,
     mmd_max: f64,
+    norm_constraint: bool,
     counters: AdapterCounters,
 }
 
 impl DarlAdapter {
-    /// An adapter with no stored policy yet.
-    pub fn new(o: &DarlOptions, _ppo: &Ppo, seed: u64) -> Self {
+    /// An adapter with no stored policy yet; `norm_constraint` switches
+    /// Eq. 3.12 on (DARL as written) or off (direction constraints only).
+    pub fn new(o: &DarlOptions, _ppo: &Ppo, seed: u64, norm_constraint: bool) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(77);
         Self {
@@ -188,6 +190,7 @@ impl DarlAdapter {
             memory_states: o.memory_states,
             rng,
             mmd_max: 0.0,
+            norm_constraint,
             counters: AdapterCounters::default(),
         }
     }
@@ -218,7 +221,7 @@ impl UpdateHook for DarlAdapter {
             .map(|(m, g)| DarlRef {
                 grad: g,
                 d_m: m.d_m,
-                d_c: Some(m.d_c),
+                d_c: self.norm_constraint.then_some(m.d_c),
             })
             .collect();
         let sol = darl_gradient(ctx.grad, &refs)

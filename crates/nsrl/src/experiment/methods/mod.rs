@@ -315,7 +315,15 @@ pub fn build_adapter(
 ) -> Result<Box<dyn Adapter>, ExperimentError> {
     Ok(match spec.adapter {
         AdapterKind::None => Box::new(NoAdapter),
-        AdapterKind::Darl => Box::new(darl::DarlAdapter::new(&cfg.darl, ppo, seed)),
+        AdapterKind::Darl => {
+            let norm =
+                if spec.detector == DetectorKind::DynamicsResidual || spec.base == "darl-plus" {
+                    cfg.darl_plus.norm_constraint
+                } else {
+                    cfg.darl.norm_constraint
+                };
+            Box::new(darl::DarlAdapter::new(&cfg.darl, ppo, seed, norm))
+        }
         AdapterKind::Gem => Box::new(baselines::GemAdapter::new(&cfg.gem, ppo, seed)),
         AdapterKind::Ewc => Box::new(baselines::EwcAdapter::new(&cfg.crl_unsup, ppo)?),
         AdapterKind::Restart => Box::new(baselines::RestartAdapter::default()),
