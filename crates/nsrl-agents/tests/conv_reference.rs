@@ -126,6 +126,7 @@ fn outputs_and_gradients_match_pytorch_f32() {
         .iter()
         .map(|c| run_case(c, DType::F32))
         .fold(0f64, f64::max);
+    eprintln!("worst f32 relative error over all cases: {worst:e}");
     // f32 accumulation over at most 6·6·4 terms: expect ~1e-7, require 1e-4.
     assert!(worst < 1e-4, "worst f32 relative error {worst:e}");
 }
@@ -139,6 +140,7 @@ fn outputs_and_gradients_match_pytorch_f64() {
         .iter()
         .map(|c| run_case(c, DType::F64))
         .fold(0f64, f64::max);
+    eprintln!("worst f64 relative error over all cases: {worst:e}");
     // The stored references have 10 significant digits.
     assert!(worst < 1e-8, "worst f64 relative error {worst:e}");
 }

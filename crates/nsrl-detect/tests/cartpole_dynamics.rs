@@ -192,6 +192,7 @@ fn change_scores_are_large_on_cartpole() {
         }
     }
     // masspole ×100 and gravity ×2, then force ×3: every transition changes.
+    println!("log10 q at the changes: {at:?}");
     assert!(
         at.iter().all(|&s| s > 4.0),
         "log10 q at the changes: {at:?}"

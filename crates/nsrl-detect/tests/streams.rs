@@ -353,3 +353,35 @@ fn bocpd_window_max_rule_is_quiet_on_iid_and_mean_shift_streams() {
         );
     }
 }
+
+#[test]
+fn reset_restores_the_initial_state_and_runs_repeat_bit_for_bit() {
+    // Every detector: the same seed gives the same decisions, and reset()
+    // makes a used detector behave like a fresh one.
+    for id in nsrl_detect::registry::IDS {
+        let (opts, rows): (Vec<String>, Vec<Vec<f64>>) = match id {
+            "mmd" => (vec![], episode_stream("mean", 2, 20, 3)),
+            "behaviour-w1" => (vec![], episode_stream("mean", 3, 16, 3)),
+            "surprise-welch" => (vec![], episode_stream("mean", 1, 32, 3)),
+            "dynamics-residual" => (vec!["state_dim=2".into()], dynamics_stream("mean", 4)),
+            "odcp" => (vec![], row_stream("mean", 2, 2)[200..400].to_vec()),
+            "bocpd" | "wmmd" | "perm-kl" => (vec![], row_stream("mean", 2, 2)),
+            // CRL-Unsup reacts to reward drops only.
+            "crl-unsup" => (vec![], row_stream("variance", 1, 1)),
+            _ => (vec![], row_stream("mean", 1, 1)),
+        };
+        let o = parse_options(&opts).unwrap();
+        let mut d = build_detector(id, &o, 11).unwrap();
+        let first = run_rows(d.as_mut(), &rows).unwrap();
+        d.reset();
+        let again = run_rows(d.as_mut(), &rows).unwrap();
+        assert_eq!(first, again, "{id}: reset");
+        let mut fresh = build_detector(id, &o, 11).unwrap();
+        assert_eq!(
+            run_rows(fresh.as_mut(), &rows).unwrap(),
+            first,
+            "{id}: same seed"
+        );
+        assert!(!first.is_empty(), "{id} saw no change");
+    }
+}

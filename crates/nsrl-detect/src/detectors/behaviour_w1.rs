@@ -40,6 +40,28 @@
 //! }
 //! assert_eq!(alarms, vec![4]);
 //! ```
+//!
+//! The magnitude rule on the same kind of stream, with a short history:
+//!
+//! ```
+//! use nsrl_detect::detectors::behaviour_w1::{BehaviourW1Config, W1Rule};
+//! let cfg = BehaviourW1Config { rule: W1Rule::Magnitude, history: 5, refractory: 3, ..Default::default() };
+//! let mut det = cfg.build(0).unwrap();
+//! let mut alarms = Vec::new();
+//! for update in 0..15 {
+//!     let shift = if update >= 10 { 2.0 } else { 0.0 };
+//!     let z: Vec<Vec<f64>> = (0..16)
+//!         .map(|i| vec![((update * 16 + i) as f64 * 0.618).fract() + shift])
+//!         .collect();
+//!     det.update(&z).unwrap();
+//!     if det.drift_detected() {
+//!         alarms.push(update);
+//!     }
+//! }
+//! // W1 jumps from ~0.03 to 2 at update 10; the refractory period keeps the
+//! // following updates (back to small W1 within the new level) quiet.
+//! assert_eq!(alarms, vec![10]);
+//! ```
 
 use crate::decision::{Decision, Detector, Structure};
 use crate::error::{bad, DetectError, Result};

@@ -156,6 +156,11 @@ impl Bocpd {
     }
 
     /// Feeds one point (length `dim`).
+    ///
+    /// # Panics
+    ///
+    /// If `x.len() != dim` (the [`crate::detectors::bocpd::BocpdDetector`]
+    /// wrapper checks and returns an error instead).
     #[allow(clippy::needless_range_loop)] // r indexes several parallel arrays
     pub fn update(&mut self, x: &[f64]) {
         assert_eq!(x.len(), self.dim, "BOCPD point has the wrong dimension");

@@ -14,9 +14,17 @@
 //! Both take an Adam step (lr 1e-3) as one flat loop
 //! ([`nsrl_agents::adam::Adam`]), for nsrl's convolutions and candle's alike.
 //!
-//! PyTorch 2.15 on this machine, one thread (`scripts/gen_conv_reference.py
-//! --bench`, same networks): see the report of issue 7; the issue's figures
-//! are 20 ms and 263 ms.
+//! Each `*_ms` key is wall-clock time, each `*_cpu_ms` key the process's CPU
+//! time over the same steps (all threads; steadier than wall time when other
+//! jobs share the cores, but it also counts idle spinning of candle's rayon
+//! worker, which candle's own convolutions run on).
+//!
+//! The PyTorch figures to compare with come from
+//! `python3 scripts/gen_conv_reference.py --bench` (same networks, same loss,
+//! `torch.optim.Adam`, one thread). Measured back to back on the 2-core
+//! development VM while other builds ran (load ≈ 4–5), CPU ms: nsrl 42 and
+//! 548–586, PyTorch 2.15 22 and 324–326; the issue's quiet-machine PyTorch
+//! figures are 20 ms and 263 ms.
 
 use anyhow::{bail, Context};
 use candle_core::{DType, Device, Module, Tensor, Var};
