@@ -112,7 +112,8 @@ impl Geom {
         };
         (lo.min(hi), hi)
     }
-    /// Samples per chunk: enough that one gemm sees at least ~512 columns.
+    /// Samples per chunk: enough that one gemm sees at least ~4096 columns
+    /// (fewer, larger products; the benchmarks and tests ran with this).
     fn chunk(&self, batch: usize) -> usize {
         4096usize
             .div_ceil(self.grid().max(1))
@@ -513,8 +514,11 @@ mod tests {
 
     #[test]
     fn forward_matches_the_direct_definition() {
-        // Odd sizes, strides 1-3, padding 0-2, chunked (batch 37) and not.
+        // Odd sizes, strides 1-3, padding 0-2; one chunk holding the whole
+        // batch (37), and chunks of 3 with a remainder of 2 (batch 5, 41×41
+        // grid: ⌈4096 / 1681⌉ = 3 samples per chunk).
         for &(b, c, o, h, w, k, s, p) in &[
+            (5, 2, 3, 81, 81, 3, 2, 1),
             (1, 1, 1, 7, 7, 3, 2, 0),
             (3, 2, 4, 9, 8, 3, 2, 1),
             (37, 2, 3, 5, 5, 3, 2, 1),
@@ -537,6 +541,7 @@ mod tests {
         // <conv(x, w), gy> = <x, bwd_input(gy, w)> = <w, bwd_weight(x, gy)>:
         // the defining property of the two gradients (exact up to rounding).
         for &(b, c, o, h, w, k, s, p) in &[
+            (5, 2, 2, 81, 80, 3, 2, 1),
             (2, 3, 4, 9, 8, 3, 2, 1),
             (40, 2, 3, 5, 6, 4, 2, 1),
             (1, 1, 2, 13, 12, 5, 2, 0),

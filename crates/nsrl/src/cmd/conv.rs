@@ -55,7 +55,7 @@ pub struct BenchArgs {
     pub threads: usize,
 }
 
-/// One workload: builds its network and returns (loss closure inputs).
+/// The two benchmarked networks (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Workload {
     Thesis,
@@ -70,7 +70,6 @@ fn images(shape: (usize, usize, usize, usize), seed: u64) -> candle_core::Result
     Tensor::from_vec(v, shape, &Device::Cpu)
 }
 
-/// Milliseconds per forward + backward + Adam step of `w` on `imp`.
 /// CPU time of this process in seconds (user + system, all threads: candle
 /// runs some kernels on its worker pool), from `/proc/self/stat` in clock
 /// ticks of 1/100 s (Linux's USER_HZ); `None` off Linux. Less disturbed than
