@@ -582,8 +582,23 @@ impl ActorCritic {
         cur
     }
 
-    /// The critic's value of one observation (plain `f32` path).
+    /// The critic's value of one observation (plain `f32` path for MLPs).
+    ///
+    /// With an encoder this goes through the candle forward of
+    /// [`ActorCritic::value_batch`]: the plain path has no encoder, and fed
+    /// raw pixels its first critic layer silently read only the first
+    /// `encoder_features` of them (`Ppo::collect` bootstraps the rollout's
+    /// last values with this function).
+    ///
+    /// # Panics
+    /// With an encoder, if the candle forward fails (an `obs` of the wrong
+    /// length).
     pub fn value(&self, theta: &[f32], obs: &[f32]) -> f32 {
+        if self.encoder.is_some() {
+            return self
+                .value_batch(theta, obs, 1)
+                .expect("the encoder's value of one observation")[0];
+        }
         self.mlp_plain(theta, &self.critic, obs)[0]
     }
 
@@ -927,6 +942,21 @@ mod tests {
             assert!((lp - logp).abs() < 1e-5, "{lp} vs {logp}");
             assert!((v - net.value(&theta, &obs)).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn value_of_an_encoder_network_goes_through_the_encoder() {
+        let cfg = NetConfig {
+            encoder: EncoderKind::Thesis,
+            hidden_sizes: vec![],
+            ..NetConfig::default()
+        };
+        let obs_s = Space::box_uniform(0.0, 1.0, vec![16, 16, 2]);
+        let net = ActorCritic::new(&cfg, &obs_s, &Space::discrete(2)).unwrap();
+        let theta = net.init_params(&mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
+        let obs: Vec<f32> = (0..16 * 16 * 2).map(|i| (i % 7) as f32 / 7.0).collect();
+        let want = net.value_batch(&theta, &obs, 1).unwrap()[0];
+        assert_eq!(net.value(&theta, &obs), want);
     }
 
     #[test]

@@ -25,6 +25,22 @@
 //! `nsrl_agents::adapters::darl::darl_gradient` with g_k = the PPO loss's
 //! gradient at θ_k on the same minibatch; which path the solver took is
 //! counted (`full`, `norm_dropped`, `fallback`).
+//!
+//! **What it reaches** (`chapter3-cartpole`, 5 seeds, 1500 episodes,
+//! tolerance 25): F1 0.10 against the thesis's 1.0, 5.0 false alarms per
+//! run, detected points e.g. {260, 319, 764, 904, 1012, 1026} for seed 0
+//! against the thesis's {508, 1021}. The Table 3.4 ablation (2 seeds):
+//! joint 0.12, policy-only 0.05 (20.5 false alarms per run), episodic-only
+//! 0.04 (73 per run); the thesis has 1.0, 0.36, 0.57. The joint rule does
+//! what the thesis says it does (it filters most of either detector's false
+//! alarms), but neither signal separates an environment change from the
+//! policy's own learning on a standard PPO: d_c is heavy-tailed and does not
+//! spike at the first change, and the episodic MMD also rejects whenever the
+//! policy moves (findings/darl-cartpole-study.md found the same, F1 ≤ 0.39
+//! for any combination). The adapter itself works as specified: with the
+//! true change points (`darl-oracle`) every minibatch after a change goes
+//! through the solver (about 77 % solved with the norm constraints, the
+//! rest with them dropped as infeasible, none falling back to g).
 
 use nsrl_agents::adapters::darl::{darl_gradient, DarlOutcome, DarlRef};
 use nsrl_agents::hook::{GradContext, UpdateHook};

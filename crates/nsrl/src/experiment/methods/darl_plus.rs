@@ -53,6 +53,22 @@
 //!
 //! Everything else (stored policies, the constrained gradient) is DARL's
 //! adapter ([`super::darl::DarlAdapter`]).
+//!
+//! **Results** (this 2-core machine, thesis budget of 1500 episodes, Table
+//! 3.2 PPO, tolerance 25 episodes; `nsrl run --preset …`):
+//!
+//! | stream | seeds | F1 | false alarms / run | mean delay |
+//! |---|---|---|---|---|
+//! | `chapter3-cartpole` (Table 3.1) | 5 | 0.96 | 0.2 | 3.8 |
+//! | the same, refractory 25 (the rule frozen before any 5-seed run) | 5 | 0.92 | 0.4 | 3.8 |
+//! | `chapter3-frequency` 3 / 5 / 10 change points | 3 | 0.93 / 0.96 / 0.97 | 0.3 / 0.3 / 0.7 | 4.0 / 4.0 / 3.7 |
+//! | `darl-plus-noise` σ = 0.01 / 0.05 | 3 | 1.00 / 1.00 | 0 / 0 | 3.8 / 4.0 |
+//! | `darl-plus-stationary` σ = 0 / 0.05 | 3 | – | 0 / 0 | – |
+//!
+//! DARL's adapter does not make it earn more than PPO: cumulative reward
+//! −1.9 % against PPO on `chapter3-cartpole` (5 seeds, intervals overlap),
+//! +1.2 % / −9.8 % under noise, −22 % / −30 % with 5 / 10 change points
+//! (each stored policy adds constraints).
 
 use nsrl_detect::detectors::dynamics_residual::{DynamicsModel, LinearModel, Transition};
 use nsrl_envs::Space;
