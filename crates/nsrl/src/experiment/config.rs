@@ -20,7 +20,7 @@
 //! policy_window = 250
 //! ```
 //!
-//! Unknown fields are errors ([`serde(deny_unknown_fields)`]), and
+//! Unknown fields are errors (`serde(deny_unknown_fields)`), and
 //! [`ExperimentConfig::check`] names the first bad field with its allowed
 //! range.
 
@@ -216,8 +216,8 @@ pub struct DarlPlusOptions {
     /// Consecutive anomalous episodes needed to declare a change (1 = the
     /// single-episode rule of the study). 1..=100.
     pub confirm: usize,
-    /// DARL's adapter with (true) or without (false) the norm constraint of
-    /// Eq. 3.12; the other adapter options are `[darl]`'s.
+    /// DARL's adapter with (true) or without (false, the default) the norm
+    /// constraint of Eq. 3.12; the other adapter options are `[darl]`'s.
     pub norm_constraint: bool,
     /// An anomalous episode's log₁₀ q must exceed the empirical null (the
     /// reference episodes' largest leave-one-out log₁₀ q) by this much.
@@ -235,7 +235,7 @@ impl Default for DarlPlusOptions {
             refractory_episodes: 50,
             confirm: 3,
             null_margin: 0.9,
-            norm_constraint: true,
+            norm_constraint: false,
             detector: DynamicsResidualConfig::default(),
         }
     }

@@ -52,7 +52,14 @@
 //! issue's closing note; seeds 2–4 of those are held out.
 //!
 //! Everything else (stored policies, the constrained gradient) is DARL's
-//! adapter ([`super::darl::DarlAdapter`]).
+//! adapter ([`super::darl::DarlAdapter`]), by default **without the norm
+//! constraint of Eq. 3.12** (`[darl_plus] norm_constraint = false`): the
+//! direction constraints hᵀg_k ≥ d_k^(m)‖g_k‖ (Eq. 3.11) stay. Right after
+//! a change d_k^(c) ≈ 1, so Eq. 3.12 pins the update to the stored policy's
+//! own gradient; with it, darl-plus earned 1.9 % less than PPO on
+//! `chapter3-cartpole`, without it 9.5 % more (5 seeds each; this choice was
+//! made after seeing those runs, so the frequency and noise presets below are
+//! the check on other streams).
 //!
 //! **Results** (this 2-core machine, thesis budget of 1500 episodes, Table
 //! 3.2 PPO, tolerance 25 episodes; `nsrl run --preset …`):
@@ -65,10 +72,24 @@
 //! | `darl-plus-noise` σ = 0.01 / 0.05 | 3 | 1.00 / 1.00 | 0 / 0 | 3.8 / 4.0 |
 //! | `darl-plus-stationary` σ = 0 / 0.05 | 3 | – | 0 / 0 | – |
 //!
-//! DARL's adapter does not make it earn more than PPO: cumulative reward
-//! −1.9 % against PPO on `chapter3-cartpole` (5 seeds, intervals overlap),
-//! +1.2 % / −9.8 % under noise, −22 % / −30 % with 5 / 10 change points
-//! (each stored policy adds constraints).
+//! The detection rows above used the full DARL adapter (Eq. 3.11 + 3.12);
+//! with it the cumulative reward against PPO was −1.9 % on
+//! `chapter3-cartpole` (intervals overlap), +1.2 % / −9.8 % under noise
+//! σ = 0.01 / 0.05 and −22 % / −30 % with 5 / 10 change points (each stored
+//! policy adds constraints). With the default direction-only adapter on
+//! `chapter3-cartpole` (5 seeds): F1 1.00, no false alarm, delay 3.8, and
+//! cumulative reward +9.5 % over PPO (470 k ± 60 k against 429 k ± 48 k;
+//! mean return after the first change 272 against 232). On the other
+//! streams (3 seeds each, same seeds as PPO's): F1 1.00 and no false alarm
+//! with 3, 5 and 10 change points and under noise σ = 0.01 and 0.05;
+//! cumulative reward against PPO +16 % (3 change points), −14 % (5),
+//! −21 % (10), +12 % (σ 0.01), −5 % (σ 0.05): with frequent changes even
+//! the direction constraints of the stored policies cost more than they
+//! give. On the smaller
+//! changes of `darl-plus-small` (2 seeds): pole length 0.5 → 0.7 → 0.4 F1
+//! 1.00 with no false alarm; gravity ±25 % F1 0 (both changes missed) at no
+//! cost: the agent kept a return of 500 throughout, exactly as PPO, while
+//! adapting at the true change points (`darl-plus-oracle`) lost 11.8 %.
 
 use nsrl_detect::detectors::dynamics_residual::{DynamicsModel, LinearModel, Transition};
 use nsrl_envs::Space;

@@ -7,7 +7,7 @@
 //! | `darl` | policy d_c (3σ window) joined with episodic MMD within 3 updates | DARL's gradient constraint |
 //! | `darl-policy-only` | policy d_c alone | DARL |
 //! | `darl-episodic-only` | episodic MMD alone | DARL |
-//! | `darl-plus` | nsrl's dynamics-residual detector | DARL |
+//! | `darl-plus` | nsrl's dynamics-residual detector, confirmed over 3 episodes | DARL's direction constraints (Eq. 3.11) |
 //! | `gem` | true change points (as the thesis runs it) | GEM projection |
 //! | `crl-unsup` | reward moving averages (short − long < threshold) | EWC |
 //! | `odcp` | Dirichlet likelihood-ratio test | restart |
@@ -52,7 +52,7 @@ pub const METHODS: [(&str, &str); 9] = [
     ),
     (
         "darl-plus",
-        "nsrl: dynamics-residual detector with DARL's adapter",
+        "nsrl: dynamics-residual detector (3-episode confirmation) with DARL's direction constraints",
     ),
     (
         "gem",
