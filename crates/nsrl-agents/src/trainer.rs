@@ -190,7 +190,7 @@ pub struct Trainer {
     spec: TrainSpec,
     dir: PathBuf,
     ppo: Ppo,
-    envs: SyncVectorEnv,
+    envs: Box<dyn VectorEnv>,
     actions: Vec<f32>,
     csv: std::io::BufWriter<std::fs::File>,
     recent: VecDeque<f64>,
@@ -264,7 +264,7 @@ impl Trainer {
             .map(|(_, _, v)| v)
             .unwrap_or_default();
         let (_, mut envs) = build(&spec)?;
-        replay(&ppo, &mut envs, &actions)?;
+        replay(&ppo, envs.as_mut(), &actions)?;
         // Keep the header and the first `episodes` rows of episodes.csv.
         let csv_path = dir.join("episodes.csv");
         let file = std::fs::File::open(&csv_path).map_err(|e| AgentError::io(&csv_path, e))?;
@@ -363,7 +363,7 @@ impl Trainer {
     /// One update: collect, log finished episodes, update, and checkpoint
     /// every `checkpoint_every` updates.
     pub fn step(&mut self) -> Result<&UpdateStats> {
-        let rollout = self.ppo.collect(&mut self.envs)?;
+        let rollout = self.ppo.collect(self.envs.as_mut())?;
         self.actions.extend_from_slice(&rollout.actions);
         let csv_path = self.dir.join("episodes.csv");
         let first = self.ppo.episodes() - rollout.episodes.len() as u64;
@@ -445,9 +445,17 @@ fn push_recent(q: &mut VecDeque<f64>, r: f64) {
     }
 }
 
-/// The learner and vector env a spec describes.
-pub fn build(spec: &TrainSpec) -> Result<(Ppo, SyncVectorEnv)> {
-    let envs = SyncVectorEnv::make(&spec.env, spec.ppo.n_envs, spec.seed)?;
+/// The learner and vector env a spec describes. Bridged (Gymnasium) ids get
+/// a worker-backed vector env with up to two Python workers, so the
+/// environments step on the second core while the learner uses the first;
+/// native ids step in-process.
+pub fn build(spec: &TrainSpec) -> Result<(Ppo, Box<dyn VectorEnv>)> {
+    let n = spec.ppo.n_envs;
+    let envs: Box<dyn VectorEnv> =
+        match nsrl_envs::gym::make_vector(&spec.env, n, n.min(2), spec.seed)? {
+            Some(v) => v,
+            None => Box::new(SyncVectorEnv::make(&spec.env, n, spec.seed)?),
+        };
     let obs = envs.single_observation_space().clone();
     let act = envs.single_action_space().clone();
     let mut ppo = Ppo::new(spec.ppo.clone(), &obs, &act, spec.seed)?;
@@ -462,7 +470,7 @@ pub fn build(spec: &TrainSpec) -> Result<(Ppo, SyncVectorEnv)> {
 /// Brings a fresh vector env to the state the learner left its envs in, by
 /// resetting it with the learner's seed and replaying `actions`
 /// (`[steps, n_envs · act_dim]`, stored actions).
-fn replay(ppo: &Ppo, envs: &mut SyncVectorEnv, actions: &[f32]) -> Result<()> {
+fn replay(ppo: &Ppo, envs: &mut dyn VectorEnv, actions: &[f32]) -> Result<()> {
     let Some(want) = ppo.current_obs() else {
         return Ok(());
     };

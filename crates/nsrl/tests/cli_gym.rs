@@ -275,3 +275,36 @@ fn ppo_solves_gym_cartpole_through_the_bridge() {
         std::fs::remove_dir_all(&out).ok();
     }
 }
+
+#[test]
+fn bridged_training_with_two_workers_is_deterministic() {
+    // `nsrl train` steps a bridged id's sub-envs in worker processes (the
+    // cleanrl preset's 4 envs over 2 workers, so they run on the second
+    // core); the same seed must still give the same episodes.csv, byte for
+    // byte, as the native envs do (issue 3's determinism rule).
+    let run = |tag: &str| {
+        let out =
+            std::env::temp_dir().join(format!("nsrl-cli-gym-{}-workers-{tag}", std::process::id()));
+        std::fs::remove_dir_all(&out).ok();
+        let o = nsrl(&[
+            "train",
+            "--env",
+            "gym:CartPole-v1",
+            "--preset",
+            "cleanrl",
+            "--steps",
+            "4096",
+            "--seed",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+        std::fs::remove_dir_all(&out).ok();
+        csv
+    };
+    let a = run("a");
+    assert!(a.lines().count() > 20, "too few episodes logged:\n{a}");
+    assert_eq!(a, run("b"));
+}
