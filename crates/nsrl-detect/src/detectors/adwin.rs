@@ -23,7 +23,7 @@
 //! assert_eq!(alarms, vec![223]);
 //! ```
 
-use crate::decision::{scalar, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -249,16 +249,6 @@ impl Adwin {
         change
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// The current window length.
     pub fn width(&self) -> f64 {
         self.width
@@ -275,23 +265,6 @@ impl Adwin {
     }
 }
 
-impl Detector for Adwin {
-    fn id(&self) -> &'static str {
-        "adwin"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        Some(1)
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        Ok(self.update(scalar(self.id(), rows)?))
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        Adwin::reset(self)
-    }
-}
+decision_accessors!(Adwin);
+
+per_row_detector!(Adwin, "adwin", scalar);

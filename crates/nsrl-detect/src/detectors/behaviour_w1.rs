@@ -305,16 +305,6 @@ impl BehaviourW1 {
         Ok(dec)
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.prev = None;
@@ -324,6 +314,8 @@ impl BehaviourW1 {
         self.last = Decision::NONE;
     }
 }
+
+decision_accessors!(BehaviourW1);
 
 impl Detector for BehaviourW1 {
     fn id(&self) -> &'static str {

@@ -44,7 +44,7 @@
 //! assert_eq!(alarms, vec![100]);
 //! ```
 
-use crate::decision::{one_row, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
 use crate::stats::bocpd::{Bocpd, NormalGamma};
 use serde::{Deserialize, Serialize};
@@ -237,16 +237,6 @@ impl BocpdDetector {
         self.model.as_ref().map(|m| m.predictive_moments())
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.model = None;
@@ -258,24 +248,6 @@ impl BocpdDetector {
     }
 }
 
-impl Detector for BocpdDetector {
-    fn id(&self) -> &'static str {
-        "bocpd"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        None
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        let r = one_row(self.id(), rows)?.to_vec();
-        self.update(&r)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        BocpdDetector::reset(self)
-    }
-}
+decision_accessors!(BocpdDetector);
+
+per_row_detector!(BocpdDetector, "bocpd", vector);

@@ -23,7 +23,7 @@
 //! assert_eq!(alarms, vec![105]);
 //! ```
 
-use crate::decision::{scalar, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -108,16 +108,6 @@ impl CrlUnsup {
         d
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.values.clear();
@@ -125,23 +115,6 @@ impl CrlUnsup {
     }
 }
 
-impl Detector for CrlUnsup {
-    fn id(&self) -> &'static str {
-        "crl-unsup"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        Some(1)
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        Ok(self.update(scalar(self.id(), rows)?))
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        CrlUnsup::reset(self)
-    }
-}
+decision_accessors!(CrlUnsup);
+
+per_row_detector!(CrlUnsup, "crl-unsup", scalar);

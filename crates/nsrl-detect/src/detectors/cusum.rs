@@ -23,7 +23,7 @@
 //! assert_eq!(alarms, vec![105]);
 //! ```
 
-use crate::decision::{scalar, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use serde::{Deserialize, Serialize};
 
@@ -118,16 +118,6 @@ impl Cusum {
         d
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen (a new warm-up follows).
     pub fn reset(&mut self) {
         self.n = 0;
@@ -139,23 +129,6 @@ impl Cusum {
     }
 }
 
-impl Detector for Cusum {
-    fn id(&self) -> &'static str {
-        "cusum"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        Some(1)
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        Ok(self.update(scalar(self.id(), rows)?))
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        Cusum::reset(self)
-    }
-}
+decision_accessors!(Cusum);
+
+per_row_detector!(Cusum, "cusum", scalar);

@@ -542,6 +542,51 @@ impl DynamicsResidualConfig {
         Ok(())
     }
 
+    /// The statistics of the per-episode test of `episode` against the
+    /// reference `model` has been fitted on, without changing anything:
+    /// log₁₀ q (the `score` of [`DynamicsResidual::update`]), the F-test
+    /// p-value and the empirical null. `None` while the reference has fewer
+    /// than `min_transitions` transitions or `min_episodes` episodes, or when
+    /// the model gives no residuals or reference variance. The `rule`,
+    /// `alpha`, `bonferroni_n`, `min_q` and `empirical_null` fields are not
+    /// used: the caller applies the rule (darl-plus applies its own).
+    pub fn score_episode(
+        &self,
+        model: &dyn DynamicsModel,
+        episode: &[Transition],
+    ) -> Option<EpisodeScore> {
+        if model.transitions() < self.min_transitions || model.episodes() < self.min_episodes {
+            return None;
+        }
+        let (res, (var, df)) = (model.residuals(episode)?, model.reference_variance()?);
+        let d = model.output_dim();
+        let ne = episode.len() as f64;
+        let floor: Vec<f64> = model
+            .target_mean_square()
+            .iter()
+            .map(|m| self.var_floor * m + 1e-300)
+            .collect();
+        let mut log_q = f64::NEG_INFINITY;
+        let mut p_min: f64 = 1.0;
+        let fdist = FisherSnedecor::new(ne, df).ok();
+        for k in 0..d {
+            let mse = res.iter().map(|r| r[k] * r[k]).sum::<f64>() / ne;
+            let q = (mse + floor[k]) / (var[k] + floor[k]);
+            log_q = log_q.max(q.log10());
+            if let Some(f) = &fdist {
+                p_min = p_min.min(f.sf(q));
+            }
+        }
+        Some(EpisodeScore {
+            log_q,
+            p: (p_min * d as f64).min(1.0),
+            f_defined: fdist.is_some(),
+            d,
+            floor,
+            var,
+        })
+    }
+
     /// Builds the detector with the linear model (no randomness). With
     /// `state_dim` 0 the model is made at the first episode.
     pub fn build(&self, _seed: u64) -> Result<DynamicsResidual> {
@@ -571,6 +616,42 @@ impl DynamicsResidualConfig {
             model: Some(model),
             last: Decision::NONE,
         })
+    }
+}
+
+/// One episode's test statistics against a reference, from
+/// [`DynamicsResidualConfig::score_episode`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeScore {
+    /// log₁₀ q: the largest over state dimensions d of
+    /// log₁₀ (mse_d + f_d)/(σ̂²_d + f_d), f_d the variance floor.
+    pub log_q: f64,
+    /// The smallest per-dimension F-test p-value × the number of dimensions,
+    /// at most 1 (not corrected over episodes); 1 when the F distribution is
+    /// not defined.
+    pub p: f64,
+    /// Whether the F distribution (episode length, reference degrees of
+    /// freedom) is defined.
+    pub f_defined: bool,
+    d: usize,
+    floor: Vec<f64>,
+    var: Vec<f64>,
+}
+
+impl EpisodeScore {
+    /// The empirical null: the largest leave-one-episode-out log₁₀ q of the
+    /// reference episodes of `model` (the model that was scored against).
+    pub fn null_max(&self, model: &dyn DynamicsModel) -> f64 {
+        let (floor, var) = (&self.floor, &self.var);
+        model
+            .loo_mse()
+            .iter()
+            .map(|m| {
+                (0..self.d)
+                    .map(|k| ((m[k] + floor[k]) / (var[k] + floor[k])).log10())
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
@@ -617,52 +698,24 @@ impl DynamicsResidual {
         }
         let cfg = &self.cfg;
         let mut dec = Decision::NONE;
-        let ready =
-            model.transitions() >= cfg.min_transitions && model.episodes() >= cfg.min_episodes;
-        if ready {
-            if let (Some(res), Some((var, df))) =
-                (model.residuals(episode), model.reference_variance())
-            {
-                let ne = episode.len() as f64;
-                let ms = model.target_mean_square();
-                let floor: Vec<f64> = ms.iter().map(|m| cfg.var_floor * m + 1e-300).collect();
-                let mut log_q = f64::NEG_INFINITY;
-                let mut p_min: f64 = 1.0;
-                let fdist = FisherSnedecor::new(ne, df).ok();
-                for k in 0..d {
-                    let mse = res.iter().map(|r| r[k] * r[k]).sum::<f64>() / ne;
-                    let q = (mse + floor[k]) / (var[k] + floor[k]);
-                    log_q = log_q.max(q.log10());
-                    if let Some(f) = &fdist {
-                        p_min = p_min.min(f.sf(q));
+        if let Some(sc) = cfg.score_episode(&**model, episode) {
+            let log_q = sc.log_q;
+            dec.score = Some(log_q);
+            dec.extent = Some(log_q);
+            dec.changed = match cfg.rule {
+                ResidualRule::Threshold => log_q > cfg.log10_threshold,
+                ResidualRule::FTest => {
+                    let p = sc.p;
+                    let p_adj = (p * cfg.bonferroni_n as f64).min(1.0);
+                    dec.p_value = Some(p_adj);
+                    let mut alarm =
+                        p < cfg.alpha / cfg.bonferroni_n as f64 && log_q > cfg.min_q.log10();
+                    if alarm && cfg.empirical_null {
+                        alarm = log_q > sc.null_max(&**model);
                     }
+                    alarm
                 }
-                dec.score = Some(log_q);
-                dec.extent = Some(log_q);
-                dec.changed = match cfg.rule {
-                    ResidualRule::Threshold => log_q > cfg.log10_threshold,
-                    ResidualRule::FTest => {
-                        let p = (p_min * d as f64).min(1.0);
-                        let p_adj = (p * cfg.bonferroni_n as f64).min(1.0);
-                        dec.p_value = Some(p_adj);
-                        let mut alarm =
-                            p < cfg.alpha / cfg.bonferroni_n as f64 && log_q > cfg.min_q.log10();
-                        if alarm && cfg.empirical_null {
-                            let null_max = model
-                                .loo_mse()
-                                .iter()
-                                .map(|m| {
-                                    (0..d)
-                                        .map(|k| ((m[k] + floor[k]) / (var[k] + floor[k])).log10())
-                                        .fold(f64::NEG_INFINITY, f64::max)
-                                })
-                                .fold(f64::NEG_INFINITY, f64::max);
-                            alarm = log_q > null_max;
-                        }
-                        alarm
-                    }
-                };
-            }
+            };
         }
         if dec.changed {
             model.clear();
@@ -720,16 +773,6 @@ impl DynamicsResidual {
         self.model.as_deref()
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         if let Some(m) = self.model.as_mut() {
@@ -738,6 +781,8 @@ impl DynamicsResidual {
         self.last = Decision::NONE;
     }
 }
+
+decision_accessors!(DynamicsResidual);
 
 impl Detector for DynamicsResidual {
     fn id(&self) -> &'static str {

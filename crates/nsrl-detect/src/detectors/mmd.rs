@@ -196,16 +196,6 @@ impl EpisodicMmd {
         Ok(dec)
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.history.clear();
@@ -214,6 +204,8 @@ impl EpisodicMmd {
         self.last = Decision::NONE;
     }
 }
+
+decision_accessors!(EpisodicMmd);
 
 impl Detector for EpisodicMmd {
     fn id(&self) -> &'static str {

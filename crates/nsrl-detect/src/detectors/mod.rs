@@ -20,6 +20,71 @@
 //! | `adwin` | [`adwin::Adwin`] | a scalar / one column |
 //! | `dynamics-residual` | [`dynamics_residual::DynamicsResidual`] | one episode's transitions / `episode, s…, a…, s′…` |
 
+/// Adds the river-style inherent `drift_detected()` and `last_decision()`
+/// (both documented) to a detector type that keeps its last decision in a
+/// `last: Decision` field.
+macro_rules! decision_accessors {
+    ($ty:ident) => {
+        impl $ty {
+            /// Whether the last update declared a change.
+            pub fn drift_detected(&self) -> bool {
+                self.last.changed
+            }
+
+            /// The last decision.
+            pub fn last_decision(&self) -> $crate::decision::Decision {
+                self.last
+            }
+        }
+    };
+}
+
+/// Implements [`crate::Detector`] for a [`crate::Structure::PerRow`] detector
+/// that has a `last: Decision` field and inherent `update` and `reset`
+/// methods; `$id` is the command-line id.
+///
+/// * `per_row_detector!(Type, "id", scalar)`: one column per row (width 1),
+///   fed to `update(&mut self, x: f64) -> Decision`.
+/// * `per_row_detector!(Type, "id", vector)`: any width (fixed by the first
+///   row), fed to `update(&mut self, x: &[f64]) -> Result<Decision>`.
+macro_rules! per_row_detector {
+    ($ty:ident, $id:literal, scalar) => {
+        per_row_detector!(@impl $ty, $id, Some(1), |this, rows| Ok(
+            this.update($crate::decision::scalar($id, rows)?)
+        ));
+    };
+    ($ty:ident, $id:literal, vector) => {
+        per_row_detector!(@impl $ty, $id, None, |this, rows| this
+            .update($crate::decision::one_row($id, rows)?));
+    };
+    (@impl $ty:ident, $id:literal, $width:expr, |$this:ident, $rows:ident| $update:expr) => {
+        impl $crate::decision::Detector for $ty {
+            fn id(&self) -> &'static str {
+                $id
+            }
+            fn structure(&self) -> $crate::decision::Structure {
+                $crate::decision::Structure::PerRow
+            }
+            fn width(&self) -> Option<usize> {
+                $width
+            }
+            fn update_rows(
+                &mut self,
+                $rows: &[Vec<f64>],
+            ) -> $crate::error::Result<$crate::decision::Decision> {
+                let $this = self;
+                $update
+            }
+            fn last_decision(&self) -> $crate::decision::Decision {
+                self.last
+            }
+            fn reset(&mut self) {
+                $ty::reset(self)
+            }
+        }
+    };
+}
+
 pub mod adwin;
 pub mod behaviour_w1;
 pub mod bocpd;

@@ -35,7 +35,7 @@
 //! assert_eq!(alarms, vec![101]);
 //! ```
 
-use crate::decision::{one_row, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
 use crate::stats::dirichlet::{change_statistic, inverse_alr};
 use crate::util::rng;
@@ -196,16 +196,6 @@ impl Odcp {
         Ok(dec)
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen (the random stream restarts from the seed).
     pub fn reset(&mut self) {
         self.window.clear();
@@ -216,24 +206,6 @@ impl Odcp {
     }
 }
 
-impl Detector for Odcp {
-    fn id(&self) -> &'static str {
-        "odcp"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        None
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        let r = one_row(self.id(), rows)?.to_vec();
-        self.update(&r)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        Odcp::reset(self)
-    }
-}
+decision_accessors!(Odcp);
+
+per_row_detector!(Odcp, "odcp", vector);

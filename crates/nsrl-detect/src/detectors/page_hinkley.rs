@@ -28,7 +28,7 @@
 //! assert_eq!(alarms, vec![152]); // 3 steps of deviation ≈ 4 − δ reach λ = 10
 //! ```
 
-use crate::decision::{scalar, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use serde::{Deserialize, Serialize};
 
@@ -164,16 +164,6 @@ impl PageHinkley {
         d
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.n = 0;
@@ -186,23 +176,6 @@ impl PageHinkley {
     }
 }
 
-impl Detector for PageHinkley {
-    fn id(&self) -> &'static str {
-        "page-hinkley"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        Some(1)
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        Ok(self.update(scalar(self.id(), rows)?))
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        PageHinkley::reset(self)
-    }
-}
+decision_accessors!(PageHinkley);
+
+per_row_detector!(PageHinkley, "page-hinkley", scalar);

@@ -23,7 +23,7 @@
 //! ```
 
 use super::two_window::TwoWindow;
-use crate::decision::{one_row, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use crate::stats::knn_kl::knn_kl_test;
 use serde::{Deserialize, Serialize};
@@ -125,16 +125,6 @@ impl PermKl {
         Ok(dec)
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.win.reset();
@@ -143,24 +133,6 @@ impl PermKl {
     }
 }
 
-impl Detector for PermKl {
-    fn id(&self) -> &'static str {
-        "perm-kl"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        None
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        let r = one_row(self.id(), rows)?.to_vec();
-        self.update(&r)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        PermKl::reset(self)
-    }
-}
+decision_accessors!(PermKl);
+
+per_row_detector!(PermKl, "perm-kl", vector);

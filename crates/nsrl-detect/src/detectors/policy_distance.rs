@@ -28,7 +28,7 @@
 //! assert_eq!(alarms, vec![40, 41, 42]);
 //! ```
 
-use crate::decision::{scalar, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use crate::stats::sigma::SigmaWindow;
 use serde::{Deserialize, Serialize};
@@ -115,16 +115,6 @@ impl PolicyDistance {
         self.last
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.window.clear();
@@ -132,23 +122,6 @@ impl PolicyDistance {
     }
 }
 
-impl Detector for PolicyDistance {
-    fn id(&self) -> &'static str {
-        "policy-distance"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        Some(1)
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        Ok(self.update(scalar(self.id(), rows)?))
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        PolicyDistance::reset(self)
-    }
-}
+decision_accessors!(PolicyDistance);
+
+per_row_detector!(PolicyDistance, "policy-distance", scalar);

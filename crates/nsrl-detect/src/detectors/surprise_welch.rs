@@ -96,22 +96,14 @@ impl SurpriseWelch {
         Ok(dec)
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.prev = None;
         self.last = Decision::NONE;
     }
 }
+
+decision_accessors!(SurpriseWelch);
 
 impl Detector for SurpriseWelch {
     fn id(&self) -> &'static str {

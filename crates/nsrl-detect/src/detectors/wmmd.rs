@@ -26,7 +26,7 @@
 //! ```
 
 use super::two_window::TwoWindow;
-use crate::decision::{one_row, Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use crate::stats::mmd::Bandwidth;
 use crate::stats::wmmd::wmmd_test;
@@ -142,16 +142,6 @@ impl Wmmd {
         Ok(dec)
     }
 
-    /// Whether the last update declared a change.
-    pub fn drift_detected(&self) -> bool {
-        self.last.changed
-    }
-
-    /// The last decision.
-    pub fn last_decision(&self) -> Decision {
-        self.last
-    }
-
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.win.reset();
@@ -160,24 +150,6 @@ impl Wmmd {
     }
 }
 
-impl Detector for Wmmd {
-    fn id(&self) -> &'static str {
-        "wmmd"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerRow
-    }
-    fn width(&self) -> Option<usize> {
-        None
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        let r = one_row(self.id(), rows)?.to_vec();
-        self.update(&r)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        Wmmd::reset(self)
-    }
-}
+decision_accessors!(Wmmd);
+
+per_row_detector!(Wmmd, "wmmd", vector);

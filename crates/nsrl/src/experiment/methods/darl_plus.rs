@@ -93,7 +93,6 @@
 
 use nsrl_detect::detectors::dynamics_residual::{DynamicsModel, LinearModel, Transition};
 use nsrl_envs::Space;
-use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 use super::{ChangeDetector, Declared, Evidence};
 use crate::experiment::config::DarlPlusOptions;
@@ -185,41 +184,15 @@ impl ResidualDetector {
     /// `None` while the reference is too small.
     fn test(&self, episode: &[Transition]) -> Option<EpisodeTest> {
         let c = &self.opts.detector;
-        let m = &self.model;
-        if m.transitions() < c.min_transitions || m.episodes() < c.min_episodes {
+        let sc = c.score_episode(&self.model, episode)?;
+        if !sc.f_defined {
             return None;
         }
-        let res = m.residuals(episode)?;
-        let (var, df) = m.reference_variance()?;
-        let d = m.output_dim();
-        let ne = episode.len() as f64;
-        let floor: Vec<f64> = m
-            .target_mean_square()
-            .iter()
-            .map(|x| c.var_floor * x + 1e-300)
-            .collect();
-        let fdist = FisherSnedecor::new(ne, df).ok()?;
-        let mut log_q = f64::NEG_INFINITY;
-        let mut p_min: f64 = 1.0;
-        for k in 0..d {
-            let mse = res.iter().map(|r| r[k] * r[k]).sum::<f64>() / ne;
-            let q = (mse + floor[k]) / (var[k] + floor[k]);
-            log_q = log_q.max(q.log10());
-            p_min = p_min.min(fdist.sf(q));
-        }
-        let p = (p_min * d as f64).min(1.0);
+        let (log_q, p) = (sc.log_q, sc.p);
         let mut anomalous = p < c.alpha / c.bonferroni_n as f64 && log_q > c.min_q.log10();
         let mut null_max = f64::NEG_INFINITY;
         if c.empirical_null {
-            null_max = m
-                .loo_mse()
-                .iter()
-                .map(|mm| {
-                    (0..d)
-                        .map(|k| ((mm[k] + floor[k]) / (var[k] + floor[k])).log10())
-                        .fold(f64::NEG_INFINITY, f64::max)
-                })
-                .fold(f64::NEG_INFINITY, f64::max);
+            null_max = sc.null_max(&self.model);
             anomalous = anomalous && log_q > null_max + self.opts.null_margin;
         }
         Some(EpisodeTest {
