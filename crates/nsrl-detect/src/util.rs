@@ -8,6 +8,15 @@ pub(crate) fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
+/// The seed of a detector's next permutation test: the detector's own seed
+/// plus a golden-ratio stride per test already run (so consecutive tests draw
+/// independent permutations, reproducibly). Counts the test in `tests`.
+pub(crate) fn next_test_seed(seed: u64, tests: &mut u64) -> u64 {
+    let s = seed.wrapping_add(tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    *tests += 1;
+    s
+}
+
 /// Squared Euclidean distance.
 #[inline]
 pub(crate) fn sq_dist(a: &[f64], b: &[f64]) -> f64 {

@@ -256,10 +256,7 @@ impl BehaviourW1 {
         }
         let mut dec = Decision::NONE;
         if let Some(prev) = &self.prev {
-            let seed = self
-                .seed
-                .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            self.tests += 1;
+            let seed = crate::util::next_test_seed(self.seed, &mut self.tests);
             match self.cfg.rule {
                 W1Rule::PValue => {
                     let t =

@@ -167,10 +167,7 @@ impl EpisodicMmd {
         }
         let mut dec = Decision::NONE;
         if self.history.len() == 2 * w {
-            let seed = self
-                .seed
-                .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            self.tests += 1;
+            let seed = crate::util::next_test_seed(self.seed, &mut self.tests);
             let mut r = rng(seed);
             let old: Vec<&Vec<Vec<f64>>> = self.history.iter().take(w).collect();
             let new: Vec<&Vec<Vec<f64>>> = self.history.iter().skip(w).collect();

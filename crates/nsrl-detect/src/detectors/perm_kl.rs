@@ -108,10 +108,7 @@ impl PermKl {
         }
         let mut dec = Decision::NONE;
         if let Some((a, b)) = self.win.push("perm-kl", x)? {
-            let seed = self
-                .seed
-                .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            self.tests += 1;
+            let seed = crate::util::next_test_seed(self.seed, &mut self.tests);
             let t = knn_kl_test(&b, &a, self.cfg.k, self.cfg.permutations, seed, None)?;
             let p = t.p_value.unwrap_or(1.0);
             dec = Decision {

@@ -94,7 +94,7 @@ impl WmmdConfig {
     }
 }
 
-/// The permutation-KL detector.
+/// The weighted-MMD detector.
 #[derive(Debug, Clone)]
 pub struct Wmmd {
     cfg: WmmdConfig,
@@ -112,10 +112,7 @@ impl Wmmd {
         }
         let mut dec = Decision::NONE;
         if let Some((a, b)) = self.win.push("wmmd", x)? {
-            let seed = self
-                .seed
-                .wrapping_add(self.tests.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            self.tests += 1;
+            let seed = crate::util::next_test_seed(self.seed, &mut self.tests);
             let n = b.len();
             let wb: Vec<f64> = (0..n)
                 .map(|i| self.cfg.decay.powi((n - 1 - i) as i32))
