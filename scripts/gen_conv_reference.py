@@ -19,6 +19,7 @@ Usage:  python3 scripts/gen_conv_reference.py            # write the data
 
 import json
 import os
+import statistics
 import sys
 import time
 
@@ -153,26 +154,32 @@ def bench():
     out = {"torch": torch.__version__, "threads": torch.get_num_threads()}
 
     def time_step(model, x, loss_fn, iters):
+        # Per-step wall times; the median is the headline figure (steadier than
+        # the mean on a shared VM), as in `nsrl bench conv`.
         opt = torch.optim.Adam(model.parameters(), lr=1e-3)
         for _ in range(2):
             opt.zero_grad()
             loss_fn(model, x).backward()
             opt.step()
-        t0, c0 = time.perf_counter(), time.process_time()
+        steps = []
+        c0 = time.process_time()
         for _ in range(iters):
+            t0 = time.perf_counter()
             opt.zero_grad()
             loss_fn(model, x).backward()
             opt.step()
-        wall = (time.perf_counter() - t0) / iters * 1e3
+            steps.append((time.perf_counter() - t0) * 1e3)
         cpu = (time.process_time() - c0) / iters * 1e3
-        return wall, cpu
+        return statistics.median(steps), statistics.fmean(steps), cpu
 
-    x = torch.rand(64, 1, 64, 80)
-    wall, cpu = time_step(Thesis(), x, lambda m, x: (m(x) ** 2).mean(), 30)
-    out["thesis_encoder_b64_ms"], out["thesis_encoder_b64_cpu_ms"] = round(wall, 2), round(cpu, 1)
-    x = torch.rand(64, 3, 64, 64)
-    wall, cpu = time_step(Planet(), x, lambda m, x: m(x), 5)
-    out["planet_b64_ms"], out["planet_b64_cpu_ms"] = round(wall, 2), round(cpu, 1)
+    for key, model, shape, loss_fn, iters in [
+        ("thesis_encoder_b64", Thesis(), (64, 1, 64, 80), lambda m, x: (m(x) ** 2).mean(), 50),
+        ("planet_b64", Planet(), (64, 3, 64, 64), lambda m, x: m(x), 10),
+    ]:
+        med, mean, cpu = time_step(model, torch.rand(*shape), loss_fn, iters)
+        out[key + "_ms"] = round(med, 2)
+        out[key + "_mean_ms"] = round(mean, 2)
+        out[key + "_cpu_ms"] = round(cpu, 1)
     print(json.dumps(out))
 
 

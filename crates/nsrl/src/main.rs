@@ -41,7 +41,29 @@ enum Command {
     Bench(cmd::bench::BenchCmd),
 }
 
+/// Tells glibc's allocator to keep freed memory for reuse instead of handing
+/// it back to the kernel at once.
+///
+/// Training allocates and frees the same large buffers (im2col matrices,
+/// activations, gradients of several MB) at every step. With glibc's defaults
+/// each one comes from a fresh `mmap` whose pages fault in, zeroed, on first
+/// touch: `perf` put 20–25 % of a conv training step in the kernel's page
+/// fault path, and `nsrl bench conv`'s thesis encoder went from 43 to about
+/// 33 ms with the settings below. Blocks up to 32 MiB (glibc's maximum mmap
+/// threshold on 64-bit) now come from the heap, and up to 512 MiB of free heap
+/// is kept before trimming. Other platforms keep their allocator's defaults.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator parameters; it is called before
+    // any other thread exists. A refused value leaves the default (returns 0).
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 512 << 20);
+    }
+}
+
 fn main() {
+    keep_freed_memory();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("NSRL_LOG")

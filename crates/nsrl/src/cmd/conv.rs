@@ -14,17 +14,23 @@
 //! Both take an Adam step (lr 1e-3) as one flat loop
 //! ([`nsrl_agents::adam::Adam`]), for nsrl's convolutions and candle's alike.
 //!
-//! Each `*_ms` key is wall-clock time, each `*_cpu_ms` key the process's CPU
-//! time over the same steps (all threads; steadier than wall time when other
+//! Each `*_ms` key is the median wall-clock time of the timed steps (the
+//! development VM's speed wanders by ±20 % from run to run; the median is the
+//! steadier figure), each `*_mean_ms` key their mean and each `*_cpu_ms` key
+//! the process's CPU time per step (all threads; steadier than wall time when other
 //! jobs share the cores, but it also counts idle spinning of candle's rayon
 //! worker, which candle's own convolutions run on).
 //!
 //! The PyTorch figures to compare with come from
 //! `python3 scripts/gen_conv_reference.py --bench` (same networks, same loss,
-//! `torch.optim.Adam`, one thread). Measured back to back on the 2-core
-//! development VM while other builds ran (load ≈ 4–5), CPU ms: nsrl 42 and
-//! 548–586, PyTorch 2.15 22 and 324–326; the quiet-machine PyTorch
-//! figures are 20 ms and 263 ms.
+//! `torch.optim.Adam`, one thread, median step). Measured back to back on the
+//! 2-core development VM, release build, four rounds, median ms: thesis
+//! encoder nsrl 18–32, PyTorch 2.15 26–39; PlaNet nsrl 279–465, PyTorch
+//! 332–454 (the VM's speed drifts by up to half between rounds; within a
+//! round the two are within 1.3× of each other either way). The issue's
+//! quiet-machine PyTorch figures are 20 ms and 263 ms. Time the release
+//! build: a dev build of nsrl's own crates keeps debug assertions and
+//! overflow checks and is about 10–20 % slower.
 
 use anyhow::{bail, Context};
 use candle_core::{DType, Device, Module, Tensor, Var};
@@ -42,10 +48,10 @@ use std::time::Instant;
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Timed steps of the thesis encoder (after 2 warm-up steps), 1 to 10000.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 50)]
     pub thesis_iters: usize,
     /// Timed steps of PlaNet's encoder + decoder (after 1 warm-up step), 1 to 10000.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 10)]
     pub planet_iters: usize,
     /// Skip the (slow) runs with candle's own convolutions.
     #[arg(long)]
@@ -82,14 +88,14 @@ fn process_cpu_s() -> Option<f64> {
     Some(ticks / 100.0)
 }
 
-/// Wall-clock and process-CPU milliseconds per forward + backward + Adam step
-/// of `w` on `imp`.
+/// Median and mean wall-clock and mean process-CPU milliseconds per forward +
+/// backward + Adam step of `w` on `imp`.
 fn time_step(
     w: Workload,
     imp: ConvImpl,
     warmup: usize,
     iters: usize,
-) -> candle_core::Result<(f64, Option<f64>)> {
+) -> candle_core::Result<StepTimes> {
     let dev = Device::Cpu;
     let (map, vb): (VarMap, _) = seeded_var_builder(0, DType::F32, &dev);
     let loss_fn: Box<dyn Fn() -> candle_core::Result<Tensor>> = match w {
@@ -118,15 +124,34 @@ fn time_step(
     for _ in 0..warmup {
         step()?;
     }
-    let (t0, c0) = (Instant::now(), process_cpu_s());
+    let c0 = process_cpu_s();
+    let mut steps = Vec::with_capacity(iters);
     for _ in 0..iters {
+        let t0 = Instant::now();
         step()?;
+        steps.push(t0.elapsed().as_secs_f64() * 1e3);
     }
-    let wall = t0.elapsed().as_secs_f64() * 1e3 / iters as f64;
     let cpu = c0
         .zip(process_cpu_s())
         .map(|(a, b)| (b - a) * 1e3 / iters as f64);
-    Ok((wall, cpu))
+    let mean = steps.iter().sum::<f64>() / iters as f64;
+    steps.sort_by(f64::total_cmp);
+    let median = if iters % 2 == 1 {
+        steps[iters / 2]
+    } else {
+        (steps[iters / 2 - 1] + steps[iters / 2]) / 2.0
+    };
+    Ok(StepTimes { median, mean, cpu })
+}
+
+/// Milliseconds per step of one benchmark run.
+struct StepTimes {
+    /// Median wall-clock time of the timed steps.
+    median: f64,
+    /// Mean wall-clock time of the timed steps.
+    mean: f64,
+    /// Process CPU time per step (all threads), where measurable.
+    cpu: Option<f64>,
 }
 
 /// `torch.optim.Adam` over candle variables, through nsrl's flat [`Adam`]
@@ -242,9 +267,11 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
             continue;
         }
         match time_step(w, imp, warmup, iters) {
-            Ok((ms, cpu)) => {
-                out.insert(key.into(), ((ms * 100.0).round() / 100.0).into());
-                if let Some(c) = cpu {
+            Ok(t) => {
+                let round2 = |v: f64| (v * 100.0).round() / 100.0;
+                out.insert(key.into(), round2(t.median).into());
+                out.insert(key.replace("_ms", "_mean_ms"), round2(t.mean).into());
+                if let Some(c) = t.cpu {
                     let cpu_key = key.replace("_ms", "_cpu_ms");
                     out.insert(cpu_key, ((c * 10.0).round() / 10.0).into());
                 }
