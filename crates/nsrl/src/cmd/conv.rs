@@ -30,7 +30,8 @@
 //! round the two are within 1.3× of each other either way). The issue's
 //! quiet-machine PyTorch figures are 20 ms and 263 ms. Time the release
 //! build: a dev build of nsrl's own crates keeps debug assertions and
-//! overflow checks and is about 10–20 % slower.
+//! overflow checks and measured 15–20 % slower on PlaNet, 25–55 % on the
+//! thesis encoder.
 
 use anyhow::{bail, Context};
 use candle_core::{DType, Device, Module, Tensor, Var};
