@@ -27,7 +27,7 @@
 //! 2-core development VM, release build, four rounds, median ms: thesis
 //! encoder nsrl 18–32, PyTorch 2.15 26–39; PlaNet nsrl 279–465, PyTorch
 //! 332–454 (the VM's speed drifts by up to half between rounds; within a
-//! round the two are within 1.3× of each other either way). The issue's
+//! round nsrl took at most 1.26× PyTorch's time). The issue's
 //! quiet-machine PyTorch figures are 20 ms and 263 ms. Time the release
 //! build: a dev build of nsrl's own crates keeps debug assertions and
 //! overflow checks and measured 15–20 % slower on PlaNet, 25–55 % on the
