@@ -447,14 +447,20 @@ fn push_recent(q: &mut VecDeque<f64>, r: f64) {
 
 /// The learner and vector env a spec describes. Bridged (Gymnasium) ids get
 /// a worker-backed vector env with up to two Python workers, so the
-/// environments step on the second core while the learner uses the first;
-/// native ids step in-process.
+/// environments step on the second core while the learner uses the first
+/// (a preset's schedule then applies to each sub-env by its own episode
+/// count); native ids step in-process, their schedules counting the episodes
+/// of all sub-envs together.
 pub fn build(spec: &TrainSpec) -> Result<(Ppo, Box<dyn VectorEnv>)> {
     let n = spec.ppo.n_envs;
     let envs: Box<dyn VectorEnv> =
         match nsrl_envs::gym::make_vector(&spec.env, n, n.min(2), spec.seed)? {
             Some(v) => v,
-            None => Box::new(SyncVectorEnv::make(&spec.env, n, spec.seed)?),
+            None => {
+                let mut v = SyncVectorEnv::make(&spec.env, n, spec.seed)?;
+                v.share_schedule_if_scheduled()?;
+                Box::new(v)
+            }
         };
     let obs = envs.single_observation_space().clone();
     let act = envs.single_action_space().clone();

@@ -98,8 +98,8 @@ fn ppo_with_the_conv_encoder_learns_pixel_cartpole() {
     // measured 19.0. Require the mean return over the last 3 updates to
     // exceed 100, over 4× the random policy's 22 and 5× the measured first
     // update (measured, seed 1: 144.4; curve 19.0, 22.2, 24.4, ... 63.2
-    // at update 15, 87.9 at 31, ... 143.2, 108.2, 181.8; 48–52 s on the
-    // 2-core dev machine with another job running).
+    // at update 15, 87.9 at 31, ... 143.2, 108.2, 181.8; 34 s on the
+    // 2-core dev machine, 48–52 s with another job running).
     assert!(
         first < 40.0,
         "the untrained policy should be near random, got {first:.1}"

@@ -174,6 +174,18 @@ impl SyncVectorEnv {
         }
         Ok(counter)
     }
+
+    /// [`share_schedule`](Self::share_schedule) when the sub-environments
+    /// have a schedule (returns `None` and changes nothing when they have
+    /// none). Experiments and `nsrl train` call this, so that a change point
+    /// at episode 500 means the 500th episode of the whole vector env, with
+    /// any number of sub-environments, as it does with one.
+    pub fn share_schedule_if_scheduled(&mut self) -> Result<Option<SharedCounter>, EnvError> {
+        if self.envs.iter().all(|e| e.schedule().is_none()) {
+            return Ok(None);
+        }
+        self.share_schedule().map(Some)
+    }
 }
 
 impl VectorEnv for SyncVectorEnv {
@@ -337,5 +349,8 @@ mod tests {
         assert_eq!(counter.get(), 2 + stages.len() as u64);
         let mut plain = SyncVectorEnv::make("cartpole", 1, 0).unwrap();
         assert!(plain.share_schedule().is_err());
+        assert!(plain.share_schedule_if_scheduled().unwrap().is_none());
+        let mut ns = SyncVectorEnv::make("cartpole-ns", 3, 0).unwrap();
+        assert!(ns.share_schedule_if_scheduled().unwrap().is_some());
     }
 }

@@ -235,7 +235,9 @@ struct ResolvedRun<'a> {
     ppo_resolved: nsrl_agents::ppo::PpoConfig,
 }
 
-/// Makes the run's vector env (the experiment's overrides and noise).
+/// Makes the run's vector env (the experiment's overrides and noise). With
+/// several sub-environments their schedules share one episode counter, so
+/// the change points count the episodes of all of them, as the logs do.
 pub fn make_envs(
     cfg: &ExperimentConfig,
     n: usize,
@@ -250,7 +252,11 @@ pub fn make_envs(
         .map(|i| nsrl_envs::registry::make_with(&cfg.env, seed.wrapping_add(i as u64), &ov))
         .collect::<Result<_, _>>()
         .map_err(|e| ExperimentError::Invalid(format!("env: {e}")))?;
-    SyncVectorEnv::new(envs).map_err(|e| ExperimentError::Invalid(format!("env: {e}")))
+    let mut v =
+        SyncVectorEnv::new(envs).map_err(|e| ExperimentError::Invalid(format!("env: {e}")))?;
+    v.share_schedule_if_scheduled()
+        .map_err(|e| ExperimentError::Invalid(format!("env: {e}")))?;
+    Ok(v)
 }
 
 /// The true change points of the experiment's environment.
@@ -553,4 +559,30 @@ pub fn run_all(
             (spec, rs)
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nsrl_envs::Action;
+
+    #[test]
+    fn several_sub_envs_count_the_change_points_together() {
+        // cartpole-ns changes at episodes 500 and 1000 (Table 3.1). With 4
+        // sub-environments the 500 episodes started first (4 by the reset,
+        // 496 autoresets) run under stage 0; each sub-env counting its own
+        // episodes would keep stage 0 until episode 2000.
+        let cfg = crate::experiment::presets::base("t", "cartpole-ns", &["ppo"]);
+        let mut v = make_envs(&cfg, 4, 0).unwrap();
+        v.reset(Some(0)).unwrap();
+        let mut stages = vec![];
+        while stages.len() < 600 {
+            let s = v.step(&vec![Action::Discrete(0); 4]).unwrap();
+            stages.extend(s.episode.iter().flatten().map(|e| e.stage));
+        }
+        // Episodes finish in a different order than they start, but only by
+        // a few places: exactly 500 episodes ran under stage 0 all the same.
+        assert_eq!(stages.iter().filter(|&&s| s == 0).count(), 500);
+        assert_eq!(v.stages(), vec![1; 4]);
+    }
 }
