@@ -1,6 +1,6 @@
 //! `nsrl run` and `nsrl report`: experiments (methods × seeds) and their
 //! reports. With no arguments `nsrl run` runs the `chapter3-cartpole` preset
-//! at a reduced seed count that finishes in about ten minutes on two cores.
+//! at a reduced seed count that finishes in a few minutes on two cores.
 
 use std::path::{Path, PathBuf};
 
@@ -11,15 +11,17 @@ use nsrl::experiment::{self, presets, ExperimentConfig};
 /// Seeds of the default `nsrl run` (the preset has 5; see [`run`]).
 const DEFAULT_SEEDS: usize = 3;
 
-/// Seconds one 1500-episode CartPole run of a method took on the 2-core
-/// development machine with two runs side by side (the chapter3-cartpole
-/// run of 5 seeds; used for the time estimate only).
+/// Seconds one 1500-episode CartPole run of a method takes on the 2-core
+/// development machine with two runs side by side, with a 1.5× margin for a
+/// busier machine (used for the time estimate only). Measured in the default
+/// run (3 seeds, release build): ppo 6–8 s, crl-unsup 3–5, odcp 7–9, gem
+/// 21–24, darl-plus 16–20, darl 32–62.
 fn est_run_s(method: &str) -> f64 {
     match method.trim_end_matches("-oracle") {
-        "ppo" | "crl-unsup" | "odcp" | "restart" => 20.0,
-        "gem" => 90.0,
-        "darl-plus" => 75.0,
-        _ => 150.0, // darl and its ablations (MMD test per episode, K extra gradients per minibatch)
+        "ppo" | "crl-unsup" | "odcp" | "restart" => 12.0,
+        "gem" => 35.0,
+        "darl-plus" => 30.0,
+        _ => 90.0, // darl and its ablations (MMD test per episode, K extra gradients per minibatch)
     }
 }
 
