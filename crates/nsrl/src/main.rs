@@ -48,8 +48,10 @@ enum Command {
 /// activations, gradients of several MB) at every step. With glibc's defaults
 /// each one comes from a fresh `mmap` whose pages fault in, zeroed, on first
 /// touch: `perf` put 20–25 % of a conv training step in the kernel's page
-/// fault path, and `nsrl bench conv`'s thesis encoder went from 43 to about
-/// 33 ms with the settings below. Blocks up to 32 MiB (glibc's maximum mmap
+/// fault path, and with the same settings given through glibc's
+/// `MALLOC_MMAP_THRESHOLD_` / `MALLOC_TRIM_THRESHOLD_` variables a dev build's
+/// `nsrl bench conv` thesis-encoder step went from 43 to 29–35 ms. Blocks up
+/// to 32 MiB (glibc's maximum mmap
 /// threshold on 64-bit) now come from the heap, and up to 512 MiB of free heap
 /// is kept before trimming. Other platforms keep their allocator's defaults.
 fn keep_freed_memory() {
