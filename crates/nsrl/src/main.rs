@@ -48,7 +48,7 @@ enum Command {
 /// activations, gradients of several MB) at every step. With glibc's defaults
 /// each one comes from a fresh `mmap` whose pages fault in, zeroed, on first
 /// touch: `perf` put 20–25 % of a conv training step in the kernel's page
-/// fault path, and with the same settings given through glibc's
+/// fault path, and with both thresholds raised through glibc's
 /// `MALLOC_MMAP_THRESHOLD_` / `MALLOC_TRIM_THRESHOLD_` variables a dev build's
 /// `nsrl bench conv` thesis-encoder step went from 43 to 29–35 ms. Blocks up
 /// to 32 MiB (glibc's maximum mmap
