@@ -72,6 +72,23 @@ fn torch_uniform(fan_in: usize) -> Init {
     }
 }
 
+/// Creates a layer's `weight` (of `shape`) and, when `bias`, its `bias`
+/// `(out_channels)` under `vb`, both with [`torch_uniform`]`(fan_in)`.
+fn weight_and_bias(
+    vb: &VarBuilder,
+    shape: (usize, usize, usize, usize),
+    out_channels: usize,
+    fan_in: usize,
+    bias: bool,
+) -> Result<(Tensor, Option<Tensor>)> {
+    let init = torch_uniform(fan_in);
+    let weight = vb.get_with_hints(shape, "weight", init)?;
+    let bias = bias
+        .then(|| vb.get_with_hints(out_channels, "bias", init))
+        .transpose()?;
+    Ok((weight, bias))
+}
+
 /// candle's own per-channel bias add (the baseline path).
 fn candle_bias(y: Tensor, bias: Option<&Tensor>) -> Result<Tensor> {
     match bias {
@@ -102,14 +119,13 @@ impl Conv2d {
         if cfg.stride == 0 {
             candle_core::bail!("Conv2d: stride must be at least 1, got 0");
         }
-        let init = torch_uniform(in_channels * kernel * kernel);
-        let weight =
-            vb.get_with_hints((out_channels, in_channels, kernel, kernel), "weight", init)?;
-        let bias = if cfg.bias {
-            Some(vb.get_with_hints(out_channels, "bias", init)?)
-        } else {
-            None
-        };
+        let (weight, bias) = weight_and_bias(
+            &vb,
+            (out_channels, in_channels, kernel, kernel),
+            out_channels,
+            in_channels * kernel * kernel,
+            cfg.bias,
+        )?;
         Ok(Self::from_parts(weight, bias, cfg))
     }
 
@@ -192,14 +208,13 @@ impl ConvTranspose2d {
                 cfg.output_padding
             );
         }
-        let init = torch_uniform(out_channels * kernel * kernel);
-        let weight =
-            vb.get_with_hints((in_channels, out_channels, kernel, kernel), "weight", init)?;
-        let bias = if cfg.bias {
-            Some(vb.get_with_hints(out_channels, "bias", init)?)
-        } else {
-            None
-        };
+        let (weight, bias) = weight_and_bias(
+            &vb,
+            (in_channels, out_channels, kernel, kernel),
+            out_channels,
+            out_channels * kernel * kernel,
+            cfg.bias,
+        )?;
         Ok(Self::from_parts(weight, bias, cfg))
     }
 
