@@ -52,19 +52,23 @@ where
     let id = env.id().to_string();
     let err = |check: &'static str, detail: String| fail(&id, check, detail);
 
+    let reset = |env: &mut Box<dyn Env>| -> Result<Vec<f32>, CheckError> {
+        let (obs, _) = env
+            .reset(Some(seed))
+            .map_err(|e| err("reset", e.to_string()))?;
+        Ok(obs)
+    };
+    let sample = |env: &dyn Env| {
+        env.action_space()
+            .sample(&mut ChaCha8Rng::seed_from_u64(seed))
+    };
+
     // 1. Step before reset.
-    let a0 = env
-        .action_space()
-        .sample(&mut ChaCha8Rng::seed_from_u64(seed));
-    match env.step(&a0) {
-        Err(EnvError::NotReset) => {}
-        other => {
-            return Err(err(
-                "step before reset",
-                format!("expected NotReset, got {other:?}"),
-            ))
-        }
-    }
+    let a0 = sample(env.as_ref());
+    refused(env.as_mut(), &a0, "NotReset", |e| {
+        matches!(e, EnvError::NotReset)
+    })
+    .map_err(|d| err("step before reset", d))?;
 
     // 2 + 3. Determinism and spaces over several episodes.
     let run = |env: &mut Box<dyn Env>| -> Result<Trajectory, CheckError> {
@@ -108,14 +112,7 @@ where
             format!("trajectories differ at record {i}"),
         ));
     }
-    let r1 = env
-        .reset(Some(seed))
-        .map_err(|e| err("reset", e.to_string()))?
-        .0;
-    let r2 = env
-        .reset(Some(seed))
-        .map_err(|e| err("reset", e.to_string()))?
-        .0;
+    let (r1, r2) = (reset(&mut env)?, reset(&mut env)?);
     if r1 != r2 {
         return Err(err("reset determinism", format!("{r1:?} != {r2:?}")));
     }
@@ -123,33 +120,20 @@ where
     // 4. Step after the end of an episode (the last recorded one ended,
     // unless it hit the 2000-step cap).
     if t1.last().is_some_and(|r| r.2 || r.3) {
-        let a = env2
-            .action_space()
-            .sample(&mut ChaCha8Rng::seed_from_u64(seed));
-        match env2.step(&a) {
-            Err(EnvError::NeedsReset) => {}
-            other => {
-                return Err(err(
-                    "step after end",
-                    format!("expected NeedsReset, got {other:?}"),
-                ))
-            }
-        }
+        let a = sample(env2.as_ref());
+        refused(env2.as_mut(), &a, "NeedsReset", |e| {
+            matches!(e, EnvError::NeedsReset)
+        })
+        .map_err(|d| err("step after end", d))?;
     }
 
     // 5. Invalid actions.
-    env.reset(Some(seed))
-        .map_err(|e| err("reset", e.to_string()))?;
+    reset(&mut env)?;
     for bad in invalid_actions(env.action_space()) {
-        match env.step(&bad) {
-            Err(EnvError::InvalidAction { .. }) => {}
-            other => {
-                return Err(err(
-                    "invalid action",
-                    format!("{bad:?}: expected InvalidAction, got {other:?}"),
-                ))
-            }
-        }
+        refused(env.as_mut(), &bad, "InvalidAction", |e| {
+            matches!(e, EnvError::InvalidAction { .. })
+        })
+        .map_err(|d| err("invalid action", d))?;
     }
 
     // 6. Hidden parameters.
@@ -166,16 +150,10 @@ where
                 format!("{} accepted a value above {}", p.name, p.max),
             ));
         }
-        let before = env
-            .reset(Some(seed))
-            .map_err(|e| err("reset", e.to_string()))?
-            .0;
+        let before = reset(&mut env)?;
         env.set_param(&p.name, p.min)
             .map_err(|e| err("set param", e.to_string()))?;
-        let after = env
-            .reset(Some(seed))
-            .map_err(|e| err("reset", e.to_string()))?
-            .0;
+        let after = reset(&mut env)?;
         env.set_param(&p.name, p.value)
             .map_err(|e| err("set param", e.to_string()))?;
         if before.len() != after.len() {
@@ -199,6 +177,20 @@ fn fail(env: &str, check: &'static str, detail: String) -> CheckError {
         env: env.to_string(),
         check,
         detail,
+    }
+}
+
+/// Steps `env` with `action` and checks that the step is refused with the
+/// error `want` names (`is_want` tells it).
+fn refused(
+    env: &mut dyn Env,
+    action: &Action,
+    want: &str,
+    is_want: fn(&EnvError) -> bool,
+) -> Result<(), String> {
+    match env.step(action) {
+        Err(e) if is_want(&e) => Ok(()),
+        other => Err(format!("{action:?}: expected {want}, got {other:?}")),
     }
 }
 

@@ -1,27 +1,37 @@
-//! The [`Env`] trait with Gymnasium semantics, actions, step results and
-//! hidden parameters.
+//! The [`Env`] trait with Gymnasium semantics, step results, hidden
+//! parameters and errors ([`Action`] is defined in [`crate::space`] and
+//! re-exported here).
 //!
 //! Contract (as Gymnasium's): `reset` must be called before the first `step`;
 //! after a step that returns `terminated` or `truncated`, the episode is over
 //! and `step` returns [`EnvError::NeedsReset`] until `reset` is called again.
 //! Misuse is an error, never a panic.
+//!
+//! # Ground truth
+//!
+//! The trait's ground-truth queries are expressed in plain types only
+//! ([`Env::stage`], [`Env::change_points`], [`Env::episodes_started`],
+//! [`Env::max_episode_steps`]), plus [`Env::share_schedule_counter`], which
+//! takes a [`SharedCounter`] from its own small module. So this module
+//! depends on [`crate::space`] and [`crate::counter`] only, and the schedule
+//! ([`crate::schedule`]) sits above it: a [`ScheduledEnv`] answers the
+//! queries, every wrapper forwards them. The [`Schedule`] itself is not on
+//! the trait: [`ScheduledEnv::schedule`] gives it for a concrete wrapper and
+//! [`crate::registry::schedule_of`] the one a registry id is made with.
+//!
+//! Wrappers forward the methods they do not change with the crate-internal
+//! `forward_env!` macro defined here (one place that spells out every
+//! method's signature).
+//!
+//! [`ScheduledEnv`]: crate::schedule::ScheduledEnv
+//! [`ScheduledEnv::schedule`]: crate::schedule::ScheduledEnv::schedule
+//! [`Schedule`]: crate::schedule::Schedule
 
 use serde::{Deserialize, Serialize};
 
-use crate::schedule::{Schedule, SharedCounter};
+use crate::counter::SharedCounter;
+pub use crate::space::Action;
 use crate::space::Space;
-
-/// An action: an integer for `Discrete`, floats for `Box`, integers for
-/// `MultiDiscrete`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum Action {
-    /// An element of a `Discrete` space.
-    Discrete(i64),
-    /// An element of a `Box` space (flat).
-    Continuous(Vec<f32>),
-    /// An element of a `MultiDiscrete` space.
-    MultiDiscrete(Vec<u64>),
-}
 
 /// Extra information returned by `reset` and `step` (Gymnasium's `info`).
 ///
@@ -131,6 +141,48 @@ pub enum EnvError {
     Bridge(String),
 }
 
+impl EnvError {
+    /// The error for an action outside `space`.
+    pub(crate) fn invalid_action(action: &Action, space: &Space) -> Self {
+        EnvError::InvalidAction {
+            action: action.clone(),
+            space: space.describe(),
+        }
+    }
+}
+
+/// Checks `action` against `space`, naming both on failure.
+pub(crate) fn check_action(space: &Space, action: &Action) -> Result<(), EnvError> {
+    if space.contains(action) {
+        Ok(())
+    } else {
+        Err(EnvError::invalid_action(action, space))
+    }
+}
+
+/// Where an environment is in its episode life cycle (the contract in the
+/// module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Phase {
+    /// `reset` has never been called.
+    NotReset,
+    /// An episode is running.
+    Running,
+    /// The episode ended; `step` needs a `reset` first.
+    Done,
+}
+
+impl Phase {
+    /// Checks that a step is allowed now.
+    pub(crate) fn check_step(self) -> Result<(), EnvError> {
+        match self {
+            Phase::NotReset => Err(EnvError::NotReset),
+            Phase::Done => Err(EnvError::NeedsReset),
+            Phase::Running => Ok(()),
+        }
+    }
+}
+
 /// An environment with Gymnasium semantics.
 ///
 /// Implementations must be deterministic given the seed passed to `reset`
@@ -175,20 +227,15 @@ pub trait Env: Send {
     fn stage(&self) -> usize {
         0
     }
-    /// The hidden schedule, when the environment has one (ground truth for
-    /// the runner's log and the evaluator; learners must not read it).
-    fn schedule(&self) -> Option<&Schedule> {
-        None
-    }
-    /// The change points of the hidden schedule, in its unit (empty when the
-    /// environment is stationary).
+    /// The change points of the hidden schedule, in its unit (ground truth
+    /// for the runner's log and the evaluator, which learners must not
+    /// read; empty when the environment is stationary).
     fn change_points(&self) -> Vec<u64> {
-        self.schedule()
-            .map(|s| s.change_points.clone())
-            .unwrap_or_default()
+        Vec::new()
     }
-    /// How many episodes have been started (calls to `reset`), when a
-    /// schedule wrapper counts them; `None` otherwise.
+    /// How many episodes have been started (calls to `reset`), counted by
+    /// the environment's schedule: `Some` exactly when the environment has
+    /// a schedule, `None` otherwise.
     fn episodes_started(&self) -> Option<u64> {
         None
     }
@@ -196,55 +243,101 @@ pub trait Env: Send {
     fn max_episode_steps(&self) -> Option<u64> {
         None
     }
-    /// Makes the schedule wrapper (if any) count change points on `counter`,
-    /// shared with other environments; returns whether there was a schedule.
+    /// Makes the schedule (if any) count change points on `counter`, shared
+    /// with other environments; returns whether there was a schedule.
     fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
         let _ = counter;
         false
     }
 }
 
+/// Emits, inside an `impl Env for ...` block, methods that forward to the
+/// wrapped environment: `forward_env!(inner => id, reset, ...)` forwards to
+/// `self.inner`, `forward_env!(deref => ...)` to `**self`. Every [`Env`]
+/// method is listed here with its signature; a method added to the trait
+/// needs an arm here.
+macro_rules! forward_env {
+    ($how:ident => $($method:ident),+ $(,)?) => {
+        $( $crate::env::forward_env!(@method $how $method); )+
+    };
+    (@to inner $s:ident) => { $s.inner };
+    (@to deref $s:ident) => { (**$s) };
+    (@method $how:ident id) => {
+        fn id(&self) -> &str {
+            $crate::env::forward_env!(@to $how self).id()
+        }
+    };
+    (@method $how:ident observation_space) => {
+        fn observation_space(&self) -> &$crate::space::Space {
+            $crate::env::forward_env!(@to $how self).observation_space()
+        }
+    };
+    (@method $how:ident action_space) => {
+        fn action_space(&self) -> &$crate::space::Space {
+            $crate::env::forward_env!(@to $how self).action_space()
+        }
+    };
+    (@method $how:ident reset) => {
+        fn reset(
+            &mut self,
+            seed: Option<u64>,
+        ) -> Result<(Vec<f32>, $crate::env::Info), $crate::env::EnvError> {
+            $crate::env::forward_env!(@to $how self).reset(seed)
+        }
+    };
+    (@method $how:ident step) => {
+        fn step(
+            &mut self,
+            action: &$crate::space::Action,
+        ) -> Result<$crate::env::Step, $crate::env::EnvError> {
+            $crate::env::forward_env!(@to $how self).step(action)
+        }
+    };
+    (@method $how:ident hidden_params) => {
+        fn hidden_params(&self) -> Vec<$crate::env::HiddenParam> {
+            $crate::env::forward_env!(@to $how self).hidden_params()
+        }
+    };
+    (@method $how:ident set_param) => {
+        fn set_param(&mut self, name: &str, value: f64) -> Result<(), $crate::env::EnvError> {
+            $crate::env::forward_env!(@to $how self).set_param(name, value)
+        }
+    };
+    (@method $how:ident set_state) => {
+        fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, $crate::env::EnvError> {
+            $crate::env::forward_env!(@to $how self).set_state(state)
+        }
+    };
+    (@method $how:ident stage) => {
+        fn stage(&self) -> usize {
+            $crate::env::forward_env!(@to $how self).stage()
+        }
+    };
+    (@method $how:ident change_points) => {
+        fn change_points(&self) -> Vec<u64> {
+            $crate::env::forward_env!(@to $how self).change_points()
+        }
+    };
+    (@method $how:ident episodes_started) => {
+        fn episodes_started(&self) -> Option<u64> {
+            $crate::env::forward_env!(@to $how self).episodes_started()
+        }
+    };
+    (@method $how:ident max_episode_steps) => {
+        fn max_episode_steps(&self) -> Option<u64> {
+            $crate::env::forward_env!(@to $how self).max_episode_steps()
+        }
+    };
+    (@method $how:ident share_schedule_counter) => {
+        fn share_schedule_counter(&mut self, counter: &$crate::counter::SharedCounter) -> bool {
+            $crate::env::forward_env!(@to $how self).share_schedule_counter(counter)
+        }
+    };
+}
+pub(crate) use forward_env;
+
 impl<E: Env + ?Sized> Env for Box<E> {
-    fn id(&self) -> &str {
-        (**self).id()
-    }
-    fn observation_space(&self) -> &Space {
-        (**self).observation_space()
-    }
-    fn action_space(&self) -> &Space {
-        (**self).action_space()
-    }
-    fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
-        (**self).reset(seed)
-    }
-    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
-        (**self).step(action)
-    }
-    fn hidden_params(&self) -> Vec<HiddenParam> {
-        (**self).hidden_params()
-    }
-    fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
-        (**self).set_param(name, value)
-    }
-    fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
-        (**self).set_state(state)
-    }
-    fn stage(&self) -> usize {
-        (**self).stage()
-    }
-    fn schedule(&self) -> Option<&Schedule> {
-        (**self).schedule()
-    }
-    fn change_points(&self) -> Vec<u64> {
-        (**self).change_points()
-    }
-    fn episodes_started(&self) -> Option<u64> {
-        (**self).episodes_started()
-    }
-    fn max_episode_steps(&self) -> Option<u64> {
-        (**self).max_episode_steps()
-    }
-    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
-        (**self).share_schedule_counter(counter)
-    }
+    forward_env!(deref => id, observation_space, action_space, reset, step, hidden_params,
+        set_param, set_state, stage, change_points, episodes_started, max_episode_steps,
+        share_schedule_counter);
 }

@@ -22,16 +22,40 @@
 //! assert_eq!(env.change_points(), vec![500, 1000]); // ground truth, for the runner
 //! ```
 //!
-//! Modules: [`env`](mod@env) (the trait), [`space`], [`classic`] (native
-//! environments), [`params`] (hidden-parameter tables), [`schedule`] (the
-//! hidden schedule and its wrapper), [`wrappers`] (`TimeLimit`,
-//! `EpisodeStatistics`), [`vector`] (vector envs, same-step autoreset),
-//! [`registry`] (ids and presets), [`checker`] (`check_env`), [`pixels`]
-//! (CartPole rendered to frames), [`gym`] (the Gymnasium bridge).
+//! Modules: [`env`](mod@env) (the trait), [`space`], [`counter`] (the
+//! shared schedule counter), [`classic`] (native environments), [`params`]
+//! (hidden-parameter tables), [`schedule`] (the hidden schedule and its
+//! wrapper), [`wrappers`] (`TimeLimit`, `EpisodeStatistics`), [`vector`]
+//! (vector envs, same-step autoreset), [`registry`] (ids and presets),
+//! [`checker`] (`check_env`), [`pixels`] (CartPole rendered to frames),
+//! [`gym`] (the Gymnasium bridge).
+//!
+//! # Module layering
+//!
+//! Modules depend one way only, each on modules listed before it (unit
+//! tests may use any module):
+//!
+//! 1. [`space`] (with [`Action`]) and [`counter`] use no other module;
+//! 2. [`env`](mod@env) uses `space`, `counter`;
+//! 3. [`params`] uses `env`;
+//! 4. [`classic`] uses `env`, `params`, `space`; [`wrappers`], [`pixels`]
+//!    and [`checker`] use `env`, `space`; [`vector`] uses `env`, `space`,
+//!    `counter`;
+//! 5. [`schedule`] uses `env`, `params`, `counter`;
+//! 6. [`gym`] uses `env`, `params`, `schedule`, `space`, `vector`;
+//! 7. [`registry`] uses `classic`, `env`, `gym`, `schedule`, `space`,
+//!    `vector`, `wrappers` (and defines [`SyncVectorEnv::make`] and
+//!    [`SyncVectorEnv::make_with`]).
+//!
+//! The ground truth of a schedule reaches `dyn Env` users through plain
+//! types only ([`Env::stage`], [`Env::change_points`],
+//! [`Env::episodes_started`]); the [`Schedule`] itself comes from
+//! [`ScheduledEnv::schedule`] or [`registry::schedule_of`].
 #![warn(missing_docs)]
 
 pub mod checker;
 pub mod classic;
+pub mod counter;
 pub mod env;
 pub mod gym;
 pub mod params;
@@ -42,8 +66,9 @@ pub mod space;
 pub mod vector;
 pub mod wrappers;
 
+pub use counter::SharedCounter;
 pub use env::{Action, Env, EnvError, HiddenParam, Info, Step};
 pub use registry::{make, make_with, EnvInfo, EnvOverrides};
-pub use schedule::{Schedule, ScheduledEnv, SharedCounter, Stage, Unit};
+pub use schedule::{Schedule, ScheduledEnv, Stage, Unit};
 pub use space::Space;
 pub use vector::{EpisodeEnd, SyncVectorEnv, VecStep, VectorEnv};

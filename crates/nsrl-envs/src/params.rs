@@ -1,7 +1,36 @@
 //! Named hidden parameters with checked ranges: the tables the native
-//! environments declare, and the checks every `set_param` goes through.
+//! environments declare, and the checks every `set_param` goes through
+//! (the native environments' tables, the ranges a Gymnasium worker
+//! reports and a schedule's stages are all checked by [`check_param`]).
 
 use crate::env::{EnvError, HiddenParam};
+
+/// A named parameter with an allowed range: a [`ParamSpec`] or a
+/// [`HiddenParam`].
+pub trait Ranged {
+    /// The parameter's name.
+    fn name(&self) -> &str;
+    /// Smallest and largest allowed value (inclusive).
+    fn range(&self) -> (f64, f64);
+}
+
+impl Ranged for ParamSpec {
+    fn name(&self) -> &str {
+        self.name
+    }
+    fn range(&self) -> (f64, f64) {
+        (self.min, self.max)
+    }
+}
+
+impl Ranged for HiddenParam {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn range(&self) -> (f64, f64) {
+        (self.min, self.max)
+    }
+}
 
 /// The declaration of one hidden parameter: its name, allowed range and
 /// what it means.
@@ -17,41 +46,46 @@ pub struct ParamSpec {
     pub doc: &'static str,
 }
 
-/// The allowed names with their ranges, e.g. `gravity [0, 100], masspole [0.001, 100]`.
-pub fn describe_allowed(specs: &[ParamSpec]) -> String {
+/// The allowed names with their ranges, e.g. `gravity [0, 100], masspole
+/// [0.001, 100]` (`(none)` for an empty table).
+pub fn describe_allowed<P: Ranged>(specs: &[P]) -> String {
     if specs.is_empty() {
         return "(none)".to_string();
     }
     specs
         .iter()
-        .map(|s| format!("{} [{}, {}]", s.name, s.min, s.max))
+        .map(|s| {
+            let (min, max) = s.range();
+            format!("{} [{min}, {max}]", s.name())
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }
 
 /// Finds `name` in `specs` and checks that `value` is finite and in range.
 /// Returns the index of the parameter in `specs`.
-pub fn check_param(
+pub fn check_param<P: Ranged>(
     env: &str,
-    specs: &[ParamSpec],
+    specs: &[P],
     name: &str,
     value: f64,
 ) -> Result<usize, EnvError> {
-    let idx = specs
-        .iter()
-        .position(|s| s.name == name)
-        .ok_or_else(|| EnvError::UnknownParam {
-            env: env.to_string(),
-            name: name.to_string(),
-            allowed: describe_allowed(specs),
-        })?;
-    let s = &specs[idx];
-    if !value.is_finite() || value < s.min || value > s.max {
+    let idx =
+        specs
+            .iter()
+            .position(|s| s.name() == name)
+            .ok_or_else(|| EnvError::UnknownParam {
+                env: env.to_string(),
+                name: name.to_string(),
+                allowed: describe_allowed(specs),
+            })?;
+    let (min, max) = specs[idx].range();
+    if !value.is_finite() || value < min || value > max {
         return Err(EnvError::ParamOutOfRange {
             name: name.to_string(),
             value,
-            min: s.min,
-            max: s.max,
+            min,
+            max,
         });
     }
     Ok(idx)

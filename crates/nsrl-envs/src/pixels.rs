@@ -24,8 +24,7 @@
 //! assert_eq!(step.reward, 1.0);
 //! ```
 
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
-use crate::schedule::Schedule;
+use crate::env::{forward_env, Action, Env, EnvError, Info, Step};
 use crate::space::Space;
 use std::collections::VecDeque;
 
@@ -156,9 +155,8 @@ impl<E: Env> Env for CartPolePixels<E> {
     fn observation_space(&self) -> &Space {
         &self.space
     }
-    fn action_space(&self) -> &Space {
-        self.inner.action_space()
-    }
+    forward_env!(inner => action_space, hidden_params, set_param, stage, change_points,
+        episodes_started, max_episode_steps, share_schedule_counter);
     fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
         let (state, info) = self.inner.reset(seed)?;
         Ok((self.restart(&state), info))
@@ -173,30 +171,9 @@ impl<E: Env> Env for CartPolePixels<E> {
             ..step
         })
     }
-    fn hidden_params(&self) -> Vec<HiddenParam> {
-        self.inner.hidden_params()
-    }
-    fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
-        self.inner.set_param(name, value)
-    }
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
         let obs = self.inner.set_state(state)?;
         Ok(self.restart(&obs))
-    }
-    fn stage(&self) -> usize {
-        self.inner.stage()
-    }
-    fn schedule(&self) -> Option<&Schedule> {
-        self.inner.schedule()
-    }
-    fn change_points(&self) -> Vec<u64> {
-        self.inner.change_points()
-    }
-    fn episodes_started(&self) -> Option<u64> {
-        self.inner.episodes_started()
-    }
-    fn max_episode_steps(&self) -> Option<u64> {
-        self.inner.max_episode_steps()
     }
 }
 
@@ -256,6 +233,31 @@ mod tests {
         assert!(differs, "pushing right for 5 steps moves the picture");
         assert_eq!(e.hidden_params(), e.inner().hidden_params());
         assert_eq!(e.id(), "cartpole-pixels");
+    }
+
+    #[test]
+    fn the_schedule_of_the_wrapped_env_is_forwarded_and_shared() {
+        use crate::schedule::{Schedule, ScheduledEnv, Stage};
+        let s = Schedule::episodes(
+            vec![
+                Stage::new(&[("gravity", 9.8)]),
+                Stage::new(&[("gravity", 20.0)]),
+            ],
+            vec![2],
+            None,
+        );
+        let inner = ScheduledEnv::new(CartPole::new(0), s).unwrap();
+        let mut e = CartPolePixels::new(inner, 32, 48, 1).unwrap();
+        assert_eq!(e.change_points(), vec![2]);
+        let counter = crate::SharedCounter::new();
+        assert!(e.share_schedule_counter(&counter));
+        for _ in 0..3 {
+            e.reset(None).unwrap();
+        }
+        assert_eq!(
+            (counter.get(), e.stage(), e.episodes_started()),
+            (3, 1, Some(3))
+        );
     }
 
     #[test]

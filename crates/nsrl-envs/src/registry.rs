@@ -1,7 +1,10 @@
 //! The registry of environment ids: native classic-control environments
 //! (with their Gymnasium time limits), the non-stationary CartPole presets
 //! of the thesis, and the Gymnasium-bridged ids (asked first, through
-//! [`crate::gym::make`]).
+//! [`crate::gym::make`]). [`schedule_of`] tells the hidden schedule an id
+//! is made with, without making it; [`SyncVectorEnv::make`] and
+//! [`SyncVectorEnv::make_with`] (copies of an id) are defined here too,
+//! so that [`crate::vector`] does not depend on the registry.
 //!
 //! | id | what |
 //! |---|---|
@@ -25,6 +28,8 @@
 //! let env = registry::make("cartpole-ns", 0).unwrap();
 //! assert_eq!(env.change_points(), vec![500, 1000]);
 //! assert!(registry::make("cartpol", 0).err().unwrap().to_string().contains("cartpole-ns"));
+//! let schedule = registry::schedule_of("cartpole-ns", &Default::default()).unwrap();
+//! assert_eq!(schedule.unwrap().change_points, env.change_points());
 //! ```
 
 use std::collections::BTreeMap;
@@ -35,6 +40,7 @@ use crate::classic::{Acrobot, CartPole, ContinuousMountainCar, MountainCar, Pend
 use crate::env::{Env, EnvError, HiddenParam};
 use crate::schedule::{Schedule, ScheduledEnv, Stage};
 use crate::space::Space;
+use crate::vector::SyncVectorEnv;
 use crate::wrappers::TimeLimit;
 
 /// The native ids with a one-line description each.
@@ -180,18 +186,36 @@ pub fn make(id: &str, seed: u64) -> Result<Box<dyn Env>, EnvError> {
     make_with(id, seed, &EnvOverrides::default())
 }
 
+/// The hidden schedule that [`make_with`] gives `id` with `overrides` (the
+/// override's, else the id's preset; `None` for a stationary id), found
+/// without making the environment (no Gymnasium worker is started). Errors
+/// as `make_with` does for an unknown id, invalid overrides, or a schedule
+/// given to a bridged preset that has its own.
+pub fn schedule_of(id: &str, overrides: &EnvOverrides) -> Result<Option<Schedule>, EnvError> {
+    overrides.check()?;
+    let preset = match crate::gym::config_of(id)? {
+        Some((_, Some(_))) if overrides.schedule.is_some() => {
+            return Err(EnvError::Config(format!(
+                "'{id}' is a preset with its own schedule; to give a schedule, use its \
+                 base Gymnasium id (gym:<GymnasiumId>) instead"
+            )))
+        }
+        Some((_, bridged)) => bridged,
+        None if NATIVE_IDS.iter().any(|(n, _)| *n == id) => preset_schedule(id),
+        None => return Err(unknown(id)),
+    };
+    Ok(overrides.schedule.clone().or(preset))
+}
+
 /// Makes `id` with an experiment's overrides: its own schedule, fixed
 /// parameter values, time limit.
 pub fn make_with(id: &str, seed: u64, overrides: &EnvOverrides) -> Result<Box<dyn Env>, EnvError> {
-    overrides.check()?;
-    let (mut env, schedule): (Box<dyn Env>, Option<Schedule>) =
+    // Checks the id and the overrides before any worker starts.
+    let schedule = schedule_of(id, overrides)?;
+    let (mut env, added): (Box<dyn Env>, Option<Schedule>) =
         if let Some(env) = crate::gym::make(id, seed)? {
-            if env.schedule().is_some() && overrides.schedule.is_some() {
-                return Err(EnvError::Config(format!(
-                    "'{id}' is a preset with its own schedule; to give a schedule, use its \
-                     base Gymnasium id (gym:<GymnasiumId>) instead"
-                )));
-            }
+            // A bridged preset's own schedule is inside `env` already, under
+            // the time limit; only an overriding schedule is added on top.
             let env = match overrides.max_episode_steps {
                 Some(m) => Box::new(TimeLimit::new(env, m)) as Box<dyn Env>,
                 None => env,
@@ -199,10 +223,9 @@ pub fn make_with(id: &str, seed: u64, overrides: &EnvOverrides) -> Result<Box<dy
             (env, overrides.schedule.clone())
         } else {
             let env = native(id, seed, overrides.max_episode_steps).ok_or_else(|| unknown(id))?;
-            let schedule = overrides.schedule.clone().or_else(|| preset_schedule(id));
             (env, schedule)
         };
-    if let Some(s) = schedule {
+    if let Some(s) = added {
         env = Box::new(ScheduledEnv::new(env, s)?.with_id(id));
     }
     for (k, &v) in &overrides.params {
@@ -211,8 +234,33 @@ pub fn make_with(id: &str, seed: u64, overrides: &EnvOverrides) -> Result<Box<dy
     Ok(env)
 }
 
+impl SyncVectorEnv {
+    /// `n` copies of registry id `id`, copy `i` made with seed `seed + i`.
+    pub fn make(id: &str, n: usize, seed: u64) -> Result<Self, EnvError> {
+        Self::make_with(id, n, seed, &EnvOverrides::default())
+    }
+
+    /// `n` copies of `id` with an experiment's overrides (each copy has its
+    /// own schedule counter), copy `i` made with seed `seed + i`.
+    pub fn make_with(
+        id: &str,
+        n: usize,
+        seed: u64,
+        overrides: &EnvOverrides,
+    ) -> Result<Self, EnvError> {
+        if n == 0 {
+            return Err(EnvError::Config("num_envs must be >= 1, got 0".into()));
+        }
+        let envs = (0..n as u64)
+            .map(|i| make_with(id, seed.wrapping_add(i), overrides))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::new(envs)
+    }
+}
+
 /// Describes every native id and every bridged preset (bridged presets are
-/// not started, so their spaces are unknown here).
+/// not started, so their spaces are unknown here; their schedules are
+/// known).
 pub fn list() -> Vec<EnvInfo> {
     let mut out: Vec<EnvInfo> = NATIVE_IDS
         .iter()
@@ -225,7 +273,7 @@ pub fn list() -> Vec<EnvInfo> {
                 action_space: Some(env.action_space().clone()),
                 hidden_params: env.hidden_params(),
                 max_episode_steps: env.max_episode_steps(),
-                schedule: env.schedule().cloned(),
+                schedule: preset_schedule(id),
                 bridged: false,
             }
         })
@@ -240,7 +288,7 @@ pub fn list() -> Vec<EnvInfo> {
                 action_space: None,
                 hidden_params: Vec::new(),
                 max_episode_steps: None,
-                schedule: None,
+                schedule: schedule_of(id, &EnvOverrides::default()).ok().flatten(),
                 bridged: true,
             }),
     );
@@ -296,6 +344,37 @@ mod tests {
         assert_eq!(env.max_episode_steps(), Some(7));
         assert_eq!(env.change_points(), vec![4]);
         assert_eq!(env.id(), "cartpole");
+    }
+
+    #[test]
+    fn schedule_of_names_the_schedule_make_with_applies() {
+        let none = EnvOverrides::default();
+        let preset = schedule_of("cartpole-ns-5", &none).unwrap().unwrap();
+        assert_eq!(preset.change_points, vec![300, 600, 900, 1200]);
+        assert_eq!(schedule_of("pendulum", &none).unwrap(), None);
+        let ov = toml_like(
+            r#"{"schedule": {"stages": [{"gravity": 9.8}, {"gravity": 15.0}], "change_points": [4]}}"#,
+        );
+        let own = schedule_of("cartpole-ns", &ov).unwrap().unwrap();
+        assert_eq!(
+            own.change_points,
+            make_with("cartpole-ns", 0, &ov).unwrap().change_points()
+        );
+        assert!(matches!(
+            schedule_of("nope", &none),
+            Err(EnvError::UnknownEnv { .. })
+        ));
+        // Bridged presets: known without starting a worker, and a second
+        // schedule is refused before one would start.
+        let lunar = schedule_of("lunarlander-ns", &none).unwrap().unwrap();
+        assert_eq!(lunar.change_points, vec![500, 1000]);
+        let e = make_with("lunarlander-ns", 0, &ov)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("its own schedule"), "{e}");
+        let bridged = list().into_iter().find(|i| i.id == "lunarlander-ns");
+        assert_eq!(bridged.unwrap().schedule, Some(lunar));
     }
 
     fn toml_like(json: &str) -> EnvOverrides {

@@ -19,6 +19,11 @@
 //! index is ground truth for the runner (`Env::stage`, `Info::stage`,
 //! `Env::change_points`); it never enters the observation.
 //!
+//! This module sits above [`crate::env`]: it implements the trait's
+//! plain-typed ground-truth queries; the [`Schedule`] itself is reached
+//! through [`ScheduledEnv::schedule`] (or, for a registry id,
+//! [`crate::registry::schedule_of`]), never through `dyn Env`.
+//!
 //! In an experiment TOML a schedule reads:
 //!
 //! ```toml
@@ -44,13 +49,12 @@
 //! ```
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
-use crate::space::Space;
+use crate::counter::SharedCounter;
+use crate::env::{forward_env, Action, Env, EnvError, HiddenParam, Info, Step};
+use crate::params::check_param;
 
 /// What change points count.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -165,28 +169,17 @@ impl Schedule {
     /// Checks every stage's names and values against `env`'s hidden
     /// parameters (the error lists the allowed names and ranges).
     pub fn check_for(&self, env: &dyn Env) -> Result<(), EnvError> {
+        self.check_against(env.id(), &env.hidden_params())
+    }
+
+    /// [`check`](Self::check), then every stage's names and values against
+    /// the hidden parameters `params` of the environment `env` (an id, for
+    /// the error message).
+    pub fn check_against(&self, env: &str, params: &[HiddenParam]) -> Result<(), EnvError> {
         self.check()?;
-        let params = env.hidden_params();
         for st in &self.stages {
             for (name, &v) in &st.params {
-                match params.iter().find(|p| &p.name == name) {
-                    None => {
-                        return Err(EnvError::UnknownParam {
-                            env: env.id().to_string(),
-                            name: name.clone(),
-                            allowed: describe(&params),
-                        })
-                    }
-                    Some(p) if v < p.min || v > p.max => {
-                        return Err(EnvError::ParamOutOfRange {
-                            name: name.clone(),
-                            value: v,
-                            min: p.min,
-                            max: p.max,
-                        })
-                    }
-                    Some(_) => {}
-                }
+                check_param(env, params, name, v)?;
             }
         }
         Ok(())
@@ -229,43 +222,12 @@ impl Schedule {
     }
 }
 
-fn describe(params: &[HiddenParam]) -> String {
-    if params.is_empty() {
-        return "(none)".into();
-    }
-    params
-        .iter()
-        .map(|p| format!("{} [{}, {}]", p.name, p.min, p.max))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// A schedule counter shared by several environments (the sub-environments
-/// of a vector env), so that change points count the episodes (or steps) of
-/// all of them together: with a shared counter and 4 copies of
-/// `cartpole-ns`, the change comes at the 500th episode started by any copy.
-/// Each copy switches at its own next reset (episodes) or step (steps).
-/// Attach it with [`crate::Env::share_schedule_counter`] before the first
-/// reset; [`crate::SyncVectorEnv::share_schedule`] does it for a vector env.
-#[derive(Debug, Clone, Default)]
-pub struct SharedCounter(Arc<AtomicU64>);
-
-impl SharedCounter {
-    /// A counter at 0.
-    pub fn new() -> Self {
-        Self::default()
-    }
-    /// Episodes (or steps) counted so far by every environment sharing it.
-    pub fn get(&self) -> u64 {
-        self.0.load(Ordering::SeqCst)
-    }
-    fn next(&self) -> u64 {
-        self.0.fetch_add(1, Ordering::SeqCst)
-    }
-}
-
 /// Applies a [`Schedule`] to an environment: stage `k`'s parameters from
 /// change point `k − 1` on. See the [module docs](self).
+///
+/// A `set_param` on the wrapper sets the parameter now; it persists until
+/// a stage that names it comes into force. `episodes_started` counts this
+/// environment's own episodes, also under a shared counter.
 #[derive(Debug, Clone)]
 pub struct ScheduledEnv<E> {
     inner: E,
@@ -312,6 +274,22 @@ impl<E: Env> ScheduledEnv<E> {
         self.steps
     }
 
+    /// The schedule this wrapper applies.
+    pub fn schedule(&self) -> &Schedule {
+        &self.schedule
+    }
+
+    /// Applies the stage in force at `index` (episodes or steps counted so
+    /// far, by this environment or by the shared counter) when it is not
+    /// the current one.
+    fn enter_stage_at(&mut self, index: u64) -> Result<(), EnvError> {
+        let target = self.schedule.stage_at(index);
+        if target == self.stage {
+            return Ok(());
+        }
+        self.apply(target)
+    }
+
     fn apply(&mut self, stage: usize) -> Result<(), EnvError> {
         for (name, &v) in &self.schedule.stages[stage].params {
             self.inner.set_param(name, v)?;
@@ -322,25 +300,18 @@ impl<E: Env> ScheduledEnv<E> {
 }
 
 impl<E: Env> Env for ScheduledEnv<E> {
+    forward_env!(inner => observation_space, action_space, hidden_params, set_param,
+        set_state, max_episode_steps);
     fn id(&self) -> &str {
         &self.id
     }
-    fn observation_space(&self) -> &Space {
-        self.inner.observation_space()
-    }
-    fn action_space(&self) -> &Space {
-        self.inner.action_space()
-    }
     fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
         if self.schedule.unit == Unit::Episodes {
-            let index = match &self.shared {
-                Some(c) => c.next(),
-                None => self.episodes_started,
-            };
-            let target = self.schedule.stage_at(index);
-            if target != self.stage {
-                self.apply(target)?;
-            }
+            let index = self
+                .shared
+                .as_ref()
+                .map_or(self.episodes_started, SharedCounter::next);
+            self.enter_stage_at(index)?;
         }
         let (obs, mut info) = self.inner.reset(seed)?;
         self.episodes_started += 1;
@@ -349,14 +320,8 @@ impl<E: Env> Env for ScheduledEnv<E> {
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         if self.schedule.unit == Unit::Steps {
-            let index = match &self.shared {
-                Some(c) => c.get(),
-                None => self.steps,
-            };
-            let target = self.schedule.stage_at(index);
-            if target != self.stage {
-                self.apply(target)?;
-            }
+            let index = self.shared.as_ref().map_or(self.steps, SharedCounter::get);
+            self.enter_stage_at(index)?;
         }
         let mut s = self.inner.step(action)?;
         self.steps += 1;
@@ -366,36 +331,18 @@ impl<E: Env> Env for ScheduledEnv<E> {
         s.info.stage = self.stage;
         Ok(s)
     }
-    fn hidden_params(&self) -> Vec<HiddenParam> {
-        self.inner.hidden_params()
-    }
-    /// Sets a parameter now; it persists until a stage that names it comes
-    /// into force.
-    fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
-        self.inner.set_param(name, value)
-    }
-    fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
-        self.inner.set_state(state)
-    }
     fn stage(&self) -> usize {
         self.stage
-    }
-    fn schedule(&self) -> Option<&Schedule> {
-        Some(&self.schedule)
     }
     fn change_points(&self) -> Vec<u64> {
         self.schedule.change_points.clone()
     }
-    /// Episodes this environment started (its own, also under a shared counter).
     fn episodes_started(&self) -> Option<u64> {
         Some(self.episodes_started)
     }
     fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
         self.shared = Some(counter.clone());
         true
-    }
-    fn max_episode_steps(&self) -> Option<u64> {
-        self.inner.max_episode_steps()
     }
 }
 

@@ -1,10 +1,24 @@
 //! Observation and action spaces (`Discrete`, `Box`, `MultiDiscrete`) with
-//! Gymnasium's meaning, seeded sampling and membership tests.
+//! Gymnasium's meaning, seeded sampling and membership tests, and the
+//! [`Action`]s that are their elements.
+//!
+//! This module is the bottom of the crate: it depends on no other module
+//! (the [`env`](crate::env) module re-exports [`Action`]).
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::Action;
+/// An action: an integer for `Discrete`, floats for `Box`, integers for
+/// `MultiDiscrete`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Action {
+    /// An element of a `Discrete` space.
+    Discrete(i64),
+    /// An element of a `Box` space (flat).
+    Continuous(Vec<f32>),
+    /// An element of a `MultiDiscrete` space.
+    MultiDiscrete(Vec<u64>),
+}
 
 /// A space, as in `gymnasium.spaces`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

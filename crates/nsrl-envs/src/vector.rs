@@ -26,6 +26,10 @@
 //! change comes at the 500th episode started by any copy; each copy switches
 //! at its next reset).
 //!
+//! [`SyncVectorEnv::make`] and [`SyncVectorEnv::make_with`] (copies of a
+//! registry id) are defined in [`crate::registry`], which sits above this
+//! module.
+//!
 //! ```
 //! use nsrl_envs::{vector::{SyncVectorEnv, VectorEnv}, Action};
 //! let mut v = SyncVectorEnv::make("cartpole", 2, 0).unwrap();
@@ -39,8 +43,8 @@
 //! assert!(finished > 0); // always pushing one way ends episodes quickly
 //! ```
 
+use crate::counter::SharedCounter;
 use crate::env::{Action, Env, EnvError, Info};
-use crate::schedule::SharedCounter;
 use crate::space::Space;
 
 /// A finished episode, reported on the step that ends it.
@@ -126,28 +130,6 @@ impl SyncVectorEnv {
         })
     }
 
-    /// `n` copies of registry id `id`, copy `i` made with seed `seed + i`.
-    pub fn make(id: &str, n: usize, seed: u64) -> Result<Self, EnvError> {
-        Self::make_with(id, n, seed, &crate::registry::EnvOverrides::default())
-    }
-
-    /// `n` copies of `id` with an experiment's overrides (each copy has its
-    /// own schedule counter), copy `i` made with seed `seed + i`.
-    pub fn make_with(
-        id: &str,
-        n: usize,
-        seed: u64,
-        overrides: &crate::registry::EnvOverrides,
-    ) -> Result<Self, EnvError> {
-        if n == 0 {
-            return Err(EnvError::Config("num_envs must be >= 1, got 0".into()));
-        }
-        let envs = (0..n as u64)
-            .map(|i| crate::registry::make_with(id, seed.wrapping_add(i), overrides))
-            .collect::<Result<Vec<_>, _>>()?;
-        Self::new(envs)
-    }
-
     /// The sub-environments (for ground truth and hidden parameters).
     pub fn envs(&self) -> &[Box<dyn Env>] {
         &self.envs
@@ -156,20 +138,27 @@ impl SyncVectorEnv {
     /// Makes every sub-environment's schedule count on one shared counter,
     /// so change points count the episodes (or steps) of all of them
     /// together (see [`SharedCounter`]). Call it before the first `reset`;
-    /// every sub-environment must have a schedule.
+    /// every sub-environment must have a schedule (otherwise nothing is
+    /// changed).
     pub fn share_schedule(&mut self) -> Result<SharedCounter, EnvError> {
         if self.started {
             return Err(EnvError::Config(
                 "share_schedule must be called before the vector env's first reset".into(),
             ));
         }
+        let no_schedule = |i: usize, e: &dyn Env| {
+            EnvError::Config(format!(
+                "sub-environment {i} ('{}') has no schedule to share",
+                e.id()
+            ))
+        };
+        if let Some(i) = self.envs.iter().position(|e| !has_schedule(e.as_ref())) {
+            return Err(no_schedule(i, self.envs[i].as_ref()));
+        }
         let counter = SharedCounter::new();
         for (i, e) in self.envs.iter_mut().enumerate() {
             if !e.share_schedule_counter(&counter) {
-                return Err(EnvError::Config(format!(
-                    "sub-environment {i} ('{}') has no schedule to share",
-                    e.id()
-                )));
+                return Err(no_schedule(i, e.as_ref()));
             }
         }
         Ok(counter)
@@ -181,11 +170,16 @@ impl SyncVectorEnv {
     /// at episode 500 means the 500th episode of the whole vector env, with
     /// any number of sub-environments, as it does with one.
     pub fn share_schedule_if_scheduled(&mut self) -> Result<Option<SharedCounter>, EnvError> {
-        if self.envs.iter().all(|e| e.schedule().is_none()) {
+        if !self.envs.iter().any(|e| has_schedule(e.as_ref())) {
             return Ok(None);
         }
         self.share_schedule().map(Some)
     }
+}
+
+/// Whether `env` has a schedule (its schedule counts the episodes started).
+fn has_schedule(env: &dyn Env) -> bool {
+    env.episodes_started().is_some()
 }
 
 impl VectorEnv for SyncVectorEnv {
@@ -304,15 +298,19 @@ mod tests {
         assert!(v.step(&[Action::Discrete(0)]).is_err());
     }
 
+    /// CartPole overrides whose gravity changes from 9.8 to 20 at episode `at`.
+    fn gravity_change_at(at: u64) -> crate::registry::EnvOverrides {
+        serde_json::from_str(&format!(
+            r#"{{"schedule": {{"stages": [{{"gravity": 9.8}}, {{"gravity": 20.0}}], "change_points": [{at}]}}}}"#
+        ))
+        .unwrap()
+    }
+
     #[test]
     fn finished_episode_reports_its_own_stage_across_a_change() {
         // Change at episode 2: episodes 0 and 1 run under stage 0, and the
         // autoreset that starts episode 2 switches to stage 1 on the same step.
-        let ov: crate::registry::EnvOverrides = serde_json::from_str(
-            r#"{"schedule": {"stages": [{"gravity": 9.8}, {"gravity": 20.0}], "change_points": [2]}}"#,
-        )
-        .unwrap();
-        let mut v = SyncVectorEnv::make_with("cartpole", 1, 0, &ov).unwrap();
+        let mut v = SyncVectorEnv::make_with("cartpole", 1, 0, &gravity_change_at(2)).unwrap();
         v.reset(Some(0)).unwrap();
         let mut ends = vec![];
         while ends.len() < 3 {
@@ -330,11 +328,7 @@ mod tests {
         // Change at episode 4 counted over both copies: exactly the 4
         // episodes started first (2 by the initial reset, 2 autoresets) run
         // under stage 0, every later one under stage 1.
-        let ov: crate::registry::EnvOverrides = serde_json::from_str(
-            r#"{"schedule": {"stages": [{"gravity": 9.8}, {"gravity": 20.0}], "change_points": [4]}}"#,
-        )
-        .unwrap();
-        let mut v = SyncVectorEnv::make_with("cartpole", 2, 0, &ov).unwrap();
+        let mut v = SyncVectorEnv::make_with("cartpole", 2, 0, &gravity_change_at(4)).unwrap();
         let counter = v.share_schedule().unwrap();
         v.reset(Some(0)).unwrap();
         assert!(v.share_schedule().is_err());

@@ -4,7 +4,10 @@
 //! Needs the optional packages of `python/requirements.txt` (box2d,
 //! minigrid, vizdoom); a test whose package is missing says so and skips.
 
+use std::collections::BTreeMap;
+
 use nsrl_envs::gym::{self, GymConfig, GymEnv, GymVectorEnv};
+
 use nsrl_envs::schedule::{Schedule, ScheduledEnv, Stage};
 use nsrl_envs::vector::{SyncVectorEnv, VectorEnv};
 use nsrl_envs::{Action, Env};
@@ -40,6 +43,23 @@ fn rollout(env: &mut dyn Env, seed: u64, action: &Action, n: usize) -> (usize, V
     (info.stage, obs)
 }
 
+/// Starts episodes 0 to the last of `keep` (each with `reset(seed)`),
+/// checking that each runs under the stage its change points give, and
+/// returns the first observations of the episodes in `keep`.
+fn first_obs_of(env: &mut dyn Env, seed: Option<u64>, keep: &[u64]) -> BTreeMap<u64, Vec<f32>> {
+    let change_points = env.change_points();
+    let mut first = BTreeMap::new();
+    for e in 0..=keep.iter().copied().max().unwrap_or(0) {
+        let (obs, info) = env.reset(seed).unwrap();
+        let want = change_points.iter().filter(|&&c| c <= e).count();
+        assert_eq!(info.stage, want, "episode {e}");
+        if keep.contains(&e) {
+            first.insert(e, obs);
+        }
+    }
+    first
+}
+
 fn direct(spec: &str) -> GymEnv {
     GymEnv::new(&GymConfig::parse(spec).unwrap(), 0).unwrap()
 }
@@ -53,7 +73,7 @@ fn lunarlander_ns_wind_changes_at_episodes_500_and_1000() {
     assert_eq!(env.id(), "lunarlander-ns");
     assert_eq!(env.change_points(), vec![500, 1000]);
     let noop = Action::Discrete(0);
-    let mut at = std::collections::BTreeMap::new();
+    let mut at = BTreeMap::new();
     for e in 0..=1000u64 {
         if [0, 499, 500, 999, 1000].contains(&e) {
             let (stage, obs) = rollout(env.as_mut(), 7, &noop, 80);
@@ -101,15 +121,7 @@ fn minigrid_ns_layout_changes_at_episodes_15000_and_30000() {
     assert_eq!(env.change_points(), vec![15_000, 30_000]);
     // MiniGrid's egocentric 7x7 view, (object, colour, state) per cell.
     assert_eq!(env.observation_space().shape(), vec![7, 7, 3]);
-    let mut first = std::collections::BTreeMap::new();
-    for e in 0..=30_000u64 {
-        let (obs, info) = env.reset(None).unwrap();
-        let want = usize::from(e >= 15_000) + usize::from(e >= 30_000);
-        assert_eq!(info.stage, want, "episode {e}");
-        if [14_999, 15_000, 30_000].contains(&e) {
-            first.insert(e, obs);
-        }
-    }
+    let first = first_obs_of(env.as_mut(), None, &[14_999, 15_000, 30_000]);
     // The first view of each stage is that of the room built with its layout.
     for (e, layout) in [(14_999, 0), (15_000, 1), (30_000, 2)] {
         let mut d = direct(&format!("nsrl_gym/MiniGridNS-v0?layout={layout}"));
@@ -133,15 +145,7 @@ fn vizdoom_ns_scenario_and_light_change_at_episodes_2500_and_5000() {
     let mut env = gym::make("vizdoom-ns", 0).unwrap().unwrap();
     assert_eq!(env.change_points(), vec![2500, 5000]);
     assert_eq!(env.observation_space().shape(), vec![64, 80, 1]);
-    let mut first = std::collections::BTreeMap::new();
-    for e in 0..=5000u64 {
-        let (obs, info) = env.reset(Some(3)).unwrap();
-        let want = usize::from(e >= 2500) + usize::from(e >= 5000);
-        assert_eq!(info.stage, want, "episode {e}");
-        if [2499, 2500, 5000].contains(&e) {
-            first.insert(e, obs);
-        }
-    }
+    let first = first_obs_of(env.as_mut(), Some(3), &[2499, 2500, 5000]);
     let mean = |o: &Vec<f32>| o.iter().sum::<f32>() / o.len() as f32;
     let (m0, m1, m2) = (
         mean(&first[&2499]),

@@ -13,8 +13,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 
-use super::{check_action, check_finite, check_state, pow2, reseed, Phase};
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
+use super::{assign_state, discrete_action, finish_step, pow2, reseed};
+use crate::env::{Action, Env, EnvError, HiddenParam, Info, Phase, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
@@ -198,11 +198,7 @@ impl Env for Acrobot {
 
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         self.phase.check_step()?;
-        check_action(&self.action_space, action)?;
-        let a = match action {
-            Action::Discrete(a) => *a as usize,
-            _ => unreachable!("checked against Discrete(3)"),
-        };
+        let a = discrete_action(&self.action_space, action)? as usize;
         let s = self.state;
         let mut ns = self.rk4([s[0], s[1], s[2], s[3], AVAIL_TORQUE[a]]);
         ns[0] = wrap(ns[0], -PI, PI);
@@ -212,18 +208,8 @@ impl Env for Acrobot {
         self.state = ns;
         let terminated = -ns[0].cos() - (ns[1] + ns[0]).cos() > 1.0;
         let reward = if terminated { 0.0 } else { -1.0 };
-        if terminated {
-            self.phase = Phase::Done;
-        }
         let obs = self.obs();
-        check_finite("acrobot", &obs, reward)?;
-        Ok(Step {
-            obs,
-            reward,
-            terminated,
-            truncated: false,
-            info: Info::default(),
-        })
+        finish_step("acrobot", &mut self.phase, obs, reward, terminated)
     }
 
     fn hidden_params(&self) -> Vec<HiddenParam> {
@@ -240,9 +226,8 @@ impl Env for Acrobot {
     /// `state = [theta1, theta2, dtheta1, dtheta2]` (kept in `f64`, as
     /// Gymnasium keeps an assigned `float64` state).
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
-        check_state("acrobot", state, 4, "theta1, theta2, dtheta1, dtheta2")?;
-        self.state.copy_from_slice(state);
-        self.phase = Phase::Running;
+        let names = "theta1, theta2, dtheta1, dtheta2";
+        assign_state("acrobot", names, &mut self.state, &mut self.phase, state)?;
         Ok(self.obs())
     }
 }

@@ -25,8 +25,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use super::{check_finite, check_state, reseed, Phase};
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
+use super::{assign_state, finish_step, reseed};
+use crate::env::{Action, Env, EnvError, HiddenParam, Info, Phase, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
@@ -187,12 +187,7 @@ impl Env for CartPole {
         let force = match action {
             Action::Discrete(1) => self.force_mag,
             Action::Discrete(0) => -self.force_mag,
-            other => {
-                return Err(EnvError::InvalidAction {
-                    action: other.clone(),
-                    space: self.action_space.describe(),
-                })
-            }
+            other => return Err(EnvError::invalid_action(other, &self.action_space)),
         };
         let [mut x, mut x_dot, mut theta, mut theta_dot] = self.state;
         let costheta = theta.cos();
@@ -216,18 +211,8 @@ impl Env for CartPole {
         self.state = [x, x_dot, theta, theta_dot];
         let terminated = !(-X_THRESHOLD..=X_THRESHOLD).contains(&x)
             || !(-THETA_THRESHOLD..=THETA_THRESHOLD).contains(&theta);
-        if terminated {
-            self.phase = Phase::Done;
-        }
         let obs = self.obs();
-        check_finite("cartpole", &obs, 1.0)?;
-        Ok(Step {
-            obs,
-            reward: 1.0,
-            terminated,
-            truncated: false,
-            info: Info::default(),
-        })
+        finish_step("cartpole", &mut self.phase, obs, 1.0, terminated)
     }
 
     fn hidden_params(&self) -> Vec<HiddenParam> {
@@ -252,9 +237,8 @@ impl Env for CartPole {
     /// `state = [x, x_dot, theta, theta_dot]`; starts an episode there (no
     /// `reset` needed first).
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
-        check_state("cartpole", state, 4, "x, x_dot, theta, theta_dot")?;
-        self.state.copy_from_slice(state);
-        self.phase = Phase::Running;
+        let names = "x, x_dot, theta, theta_dot";
+        assign_state("cartpole", names, &mut self.state, &mut self.phase, state)?;
         Ok(self.obs())
     }
 }

@@ -12,13 +12,15 @@
 //! ulp per step.
 //!
 //! Hidden parameters: `power` (0.0015) and `gravity` (the 0.0025 constant
-//! Gymnasium writes inline).
+//! Gymnasium writes inline). The bounds and the observation space are
+//! MountainCar-v0's (Gymnasium repeats the same constants in both classes).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::{check_action, check_finite, check_state, pow2, reseed, Phase};
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
+use super::mountain_car::{self, MAX_POSITION, MAX_SPEED, MIN_POSITION};
+use super::{assign_state, continuous_action, finish_step, pow2, reseed};
+use crate::env::{Action, Env, EnvError, HiddenParam, Info, Phase, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
@@ -38,9 +40,8 @@ pub const PARAMS: [ParamSpec; 2] = [
     },
 ];
 
-const MIN_POSITION: f64 = -1.2;
-const MAX_POSITION: f64 = 0.6;
-const MAX_SPEED: f64 = 0.07;
+const ID: &str = "mountaincar-continuous";
+/// Goal position (MountainCar-v0's is 0.5).
 const GOAL_POSITION: f64 = 0.45;
 
 /// The continuous MountainCar environment (unwrapped: no time limit).
@@ -66,10 +67,7 @@ impl ContinuousMountainCar {
             state_is_f32: false,
             rng: ChaCha8Rng::seed_from_u64(seed),
             phase: Phase::NotReset,
-            observation_space: Space::box1(
-                vec![MIN_POSITION as f32, -MAX_SPEED as f32],
-                vec![MAX_POSITION as f32, MAX_SPEED as f32],
-            ),
+            observation_space: mountain_car::observation_space(),
             action_space: Space::box1(vec![-1.0], vec![1.0]),
         }
     }
@@ -118,7 +116,7 @@ impl ContinuousMountainCar {
 
 impl Env for ContinuousMountainCar {
     fn id(&self) -> &str {
-        "mountaincar-continuous"
+        ID
     }
     fn observation_space(&self) -> &Space {
         &self.observation_space
@@ -135,11 +133,7 @@ impl Env for ContinuousMountainCar {
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         self.phase.check_step()?;
-        check_action(&self.action_space, action)?;
-        let a = match action {
-            Action::Continuous(v) => v[0],
-            _ => unreachable!("checked against the Box action space"),
-        };
+        let a = continuous_action(&self.action_space, action)?;
         // In the space, Gymnasium's min/max clamp leaves `a` unchanged.
         let force_term = a * self.p[0] as f32;
         let (position, velocity) = if self.state_is_f32 {
@@ -154,37 +148,27 @@ impl Env for ContinuousMountainCar {
         };
         let mut reward = if terminated { 100.0 } else { 0.0 };
         reward -= pow2(a as f64) * 0.1; // math.pow(action[0], 2) * 0.1
-                                        // Gymnasium stores `np.array([position, velocity], dtype=np.float32)`.
+
+        // Gymnasium stores `np.array([position, velocity], dtype=np.float32)`.
         self.state = [position as f32 as f64, velocity as f32 as f64];
         self.state_is_f32 = true;
-        if terminated {
-            self.phase = Phase::Done;
-        }
         let obs = self.obs();
-        check_finite("mountaincar-continuous", &obs, reward)?;
-        Ok(Step {
-            obs,
-            reward,
-            terminated,
-            truncated: false,
-            info: Info::default(),
-        })
+        finish_step(ID, &mut self.phase, obs, reward, terminated)
     }
     fn hidden_params(&self) -> Vec<HiddenParam> {
         hidden_params(&PARAMS, &self.p)
     }
     fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
-        let i = check_param("mountaincar-continuous", &PARAMS, name, value)?;
+        let i = check_param(ID, &PARAMS, name, value)?;
         self.p[i] = value;
         Ok(())
     }
     /// `state = [position, velocity]` (held as `float64`, as an assigned
     /// NumPy array of Python floats is).
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
-        check_state("mountaincar-continuous", state, 2, "position, velocity")?;
-        self.state.copy_from_slice(state);
+        let names = "position, velocity";
+        assign_state(ID, names, &mut self.state, &mut self.phase, state)?;
         self.state_is_f32 = false;
-        self.phase = Phase::Running;
         Ok(self.obs())
     }
 }

@@ -24,30 +24,8 @@ pub use pendulum::Pendulum;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::env::{Action, EnvError};
+use crate::env::{Action, EnvError, Info, Phase, Step};
 use crate::space::Space;
-
-/// Where an environment is in its episode life cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Phase {
-    /// `reset` has never been called.
-    NotReset,
-    /// An episode is running.
-    Running,
-    /// The episode terminated; `step` needs a `reset` first.
-    Done,
-}
-
-impl Phase {
-    /// Checks that a step is allowed now.
-    pub(crate) fn check_step(self) -> Result<(), EnvError> {
-        match self {
-            Phase::NotReset => Err(EnvError::NotReset),
-            Phase::Done => Err(EnvError::NeedsReset),
-            Phase::Running => Ok(()),
-        }
-    }
-}
 
 /// Reseeds `rng` when a seed is given (Gymnasium's `reset(seed=...)`).
 pub(crate) fn reseed(rng: &mut ChaCha8Rng, seed: Option<u64>) {
@@ -56,20 +34,65 @@ pub(crate) fn reseed(rng: &mut ChaCha8Rng, seed: Option<u64>) {
     }
 }
 
-/// Checks `action` against `space`, naming both on failure.
-pub(crate) fn check_action(space: &Space, action: &Action) -> Result<(), EnvError> {
-    if space.contains(action) {
-        Ok(())
-    } else {
-        Err(EnvError::InvalidAction {
-            action: action.clone(),
-            space: space.describe(),
-        })
+/// Checks a step's action against the `Discrete` action space `space` and
+/// returns it.
+pub(crate) fn discrete_action(space: &Space, action: &Action) -> Result<i64, EnvError> {
+    match action {
+        Action::Discrete(a) if space.contains(action) => Ok(*a),
+        _ => Err(EnvError::invalid_action(action, space)),
     }
 }
 
+/// Checks a step's action against the one-element `Box` action space
+/// `space` and returns its value.
+pub(crate) fn continuous_action(space: &Space, action: &Action) -> Result<f32, EnvError> {
+    match action {
+        Action::Continuous(v) if v.len() == 1 && space.contains(action) => Ok(v[0]),
+        _ => Err(EnvError::invalid_action(action, space)),
+    }
+}
+
+/// Ends a step the way every classic environment does: the episode is
+/// over when `terminated` (these environments never truncate themselves),
+/// and a non-finite observation or reward is an error.
+pub(crate) fn finish_step(
+    env: &str,
+    phase: &mut Phase,
+    obs: Vec<f32>,
+    reward: f64,
+    terminated: bool,
+) -> Result<Step, EnvError> {
+    if terminated {
+        *phase = Phase::Done;
+    }
+    check_finite(env, &obs, reward)?;
+    Ok(Step {
+        obs,
+        reward,
+        terminated,
+        truncated: false,
+        info: Info::default(),
+    })
+}
+
+/// Sets the physical state `state` to `values` (after [`check_state`] with
+/// the state's size and the names of its entries) and starts an episode
+/// there: no `reset` is needed first.
+pub(crate) fn assign_state<const N: usize>(
+    env: &str,
+    names: &str,
+    state: &mut [f64; N],
+    phase: &mut Phase,
+    values: &[f64],
+) -> Result<(), EnvError> {
+    check_state(env, values, N, names)?;
+    state.copy_from_slice(values);
+    *phase = Phase::Running;
+    Ok(())
+}
+
 /// Checks that a physical state has `n` finite entries.
-pub(crate) fn check_state(env: &str, state: &[f64], n: usize, names: &str) -> Result<(), EnvError> {
+fn check_state(env: &str, state: &[f64], n: usize, names: &str) -> Result<(), EnvError> {
     if state.len() != n {
         return Err(EnvError::InvalidState(format!(
             "{env} expects {n} values ({names}), got {}",
@@ -86,7 +109,7 @@ pub(crate) fn check_state(env: &str, state: &[f64], n: usize, names: &str) -> Re
 
 /// Errors if any observation value is not finite (so a diverging
 /// simulation reports itself instead of feeding NaN to a learner).
-pub(crate) fn check_finite(env: &str, obs: &[f32], reward: f64) -> Result<(), EnvError> {
+fn check_finite(env: &str, obs: &[f32], reward: f64) -> Result<(), EnvError> {
     if obs.iter().any(|v| !v.is_finite()) || !reward.is_finite() {
         return Err(EnvError::NonFinite(format!(
             "{env}: observation {obs:?}, reward {reward}"

@@ -8,8 +8,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::{check_action, check_finite, check_state, reseed, Phase};
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
+use super::{assign_state, discrete_action, finish_step, reseed};
+use crate::env::{Action, Env, EnvError, HiddenParam, Info, Phase, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
@@ -38,6 +38,15 @@ pub const MAX_SPEED: f64 = 0.07;
 /// Goal position.
 pub const GOAL_POSITION: f64 = 0.5;
 
+/// `(position, velocity)` within their bounds: the observation space of
+/// both MountainCar environments.
+pub(crate) fn observation_space() -> Space {
+    Space::box1(
+        vec![MIN_POSITION as f32, -MAX_SPEED as f32],
+        vec![MAX_POSITION as f32, MAX_SPEED as f32],
+    )
+}
+
 /// The MountainCar environment (unwrapped: no time limit).
 #[derive(Debug, Clone)]
 pub struct MountainCar {
@@ -57,10 +66,7 @@ impl MountainCar {
             state: [0.0; 2],
             rng: ChaCha8Rng::seed_from_u64(seed),
             phase: Phase::NotReset,
-            observation_space: Space::box1(
-                vec![MIN_POSITION as f32, -MAX_SPEED as f32],
-                vec![MAX_POSITION as f32, MAX_SPEED as f32],
-            ),
+            observation_space: observation_space(),
             action_space: Space::discrete(3),
         }
     }
@@ -95,11 +101,7 @@ impl Env for MountainCar {
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         self.phase.check_step()?;
-        check_action(&self.action_space, action)?;
-        let a = match action {
-            Action::Discrete(a) => *a,
-            _ => unreachable!("checked against Discrete(3)"),
-        };
+        let a = discrete_action(&self.action_space, action)?;
         let [force, gravity] = self.p;
         let [mut position, mut velocity] = self.state;
         velocity += (a - 1) as f64 * force + (3.0 * position).cos() * -gravity;
@@ -111,18 +113,8 @@ impl Env for MountainCar {
         }
         let terminated = position >= GOAL_POSITION && velocity >= 0.0;
         self.state = [position, velocity];
-        if terminated {
-            self.phase = Phase::Done;
-        }
         let obs = self.obs();
-        check_finite("mountaincar", &obs, -1.0)?;
-        Ok(Step {
-            obs,
-            reward: -1.0,
-            terminated,
-            truncated: false,
-            info: Info::default(),
-        })
+        finish_step("mountaincar", &mut self.phase, obs, -1.0, terminated)
     }
     fn hidden_params(&self) -> Vec<HiddenParam> {
         hidden_params(&PARAMS, &self.p)
@@ -134,9 +126,14 @@ impl Env for MountainCar {
     }
     /// `state = [position, velocity]`.
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
-        check_state("mountaincar", state, 2, "position, velocity")?;
-        self.state.copy_from_slice(state);
-        self.phase = Phase::Running;
+        let names = "position, velocity";
+        assign_state(
+            "mountaincar",
+            names,
+            &mut self.state,
+            &mut self.phase,
+            state,
+        )?;
         Ok(self.obs())
     }
 }

@@ -14,8 +14,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 
-use super::{check_action, check_finite, check_state, pow2, pow2_f32, reseed, Phase};
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
+use super::{assign_state, continuous_action, finish_step, pow2, pow2_f32, reseed};
+use crate::env::{Action, Env, EnvError, HiddenParam, Info, Phase, Step};
 use crate::params::{check_param, hidden_params, ParamSpec};
 use crate::space::Space;
 
@@ -117,11 +117,7 @@ impl Env for Pendulum {
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         self.phase.check_step()?;
-        check_action(&self.action_space, action)?;
-        let u: f32 = match action {
-            Action::Continuous(v) => v[0],
-            _ => unreachable!("checked against the Box action space"),
-        };
+        let u: f32 = continuous_action(&self.action_space, action)?;
         let [g, m, l, dt] = self.p;
         let [th, thdot] = self.state;
         let an = angle_normalize(th);
@@ -132,15 +128,7 @@ impl Env for Pendulum {
         let newth = th + newthdot * dt;
         self.state = [newth, newthdot];
         let obs = self.obs();
-        let reward = -costs;
-        check_finite("pendulum", &obs, reward)?;
-        Ok(Step {
-            obs,
-            reward,
-            terminated: false,
-            truncated: false,
-            info: Info::default(),
-        })
+        finish_step("pendulum", &mut self.phase, obs, -costs, false)
     }
     fn hidden_params(&self) -> Vec<HiddenParam> {
         hidden_params(&PARAMS, &self.p)
@@ -152,9 +140,8 @@ impl Env for Pendulum {
     }
     /// `state = [theta, theta_dot]`.
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
-        check_state("pendulum", state, 2, "theta, theta_dot")?;
-        self.state.copy_from_slice(state);
-        self.phase = Phase::Running;
+        let names = "theta, theta_dot";
+        assign_state("pendulum", names, &mut self.state, &mut self.phase, state)?;
         Ok(self.obs())
     }
 }

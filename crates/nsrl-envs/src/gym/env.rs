@@ -4,15 +4,9 @@
 use super::config::GymConfig;
 use super::protocol::{self, op, MadeInfo, ObsDtype, Reader};
 use super::worker::Worker;
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
+use crate::env::{check_action, Action, Env, EnvError, HiddenParam, Info, Phase, Step};
+use crate::params::check_param;
 use crate::space::Space;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
-    NotReset,
-    Running,
-    Done,
-}
 
 /// A Gymnasium environment served by a Python worker.
 ///
@@ -84,37 +78,6 @@ pub(crate) fn make_in(
     protocol::made_from_json(&v)
 }
 
-/// Checks a hidden-parameter change against the reported ranges.
-pub(crate) fn check_param(
-    env: &str,
-    params: &[HiddenParam],
-    name: &str,
-    value: f64,
-) -> Result<usize, EnvError> {
-    let i = params
-        .iter()
-        .position(|p| p.name == name)
-        .ok_or_else(|| EnvError::UnknownParam {
-            env: env.to_string(),
-            name: name.to_string(),
-            allowed: params
-                .iter()
-                .map(|p| format!("{} [{}, {}]", p.name, p.min, p.max))
-                .collect::<Vec<_>>()
-                .join(", "),
-        })?;
-    let p = &params[i];
-    if !(value.is_finite() && value >= p.min && value <= p.max) {
-        return Err(EnvError::ParamOutOfRange {
-            name: name.to_string(),
-            value,
-            min: p.min,
-            max: p.max,
-        });
-    }
-    Ok(i)
-}
-
 /// Sends `SET_ATTR` (for `env`, or all envs of the worker) and returns the
 /// value now stored.
 pub(crate) fn set_attr_in(
@@ -179,17 +142,8 @@ impl Env for GymEnv {
     }
 
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
-        match self.phase {
-            Phase::NotReset => return Err(EnvError::NotReset),
-            Phase::Done => return Err(EnvError::NeedsReset),
-            Phase::Running => {}
-        }
-        if !self.made.act_space.contains(action) {
-            return Err(EnvError::InvalidAction {
-                action: action.clone(),
-                space: self.made.act_space.describe(),
-            });
-        }
+        self.phase.check_step()?;
+        check_action(&self.made.act_space, action)?;
         self.buf.clear();
         self.buf.extend_from_slice(&1u32.to_le_bytes());
         self.buf.extend_from_slice(&0u32.to_le_bytes());

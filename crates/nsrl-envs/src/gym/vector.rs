@@ -11,10 +11,10 @@
 //! change applies exactly at the episode the schedule names.
 
 use super::config::GymConfig;
-use super::env::{check_param, make_in, set_attr_in};
+use super::env::{make_in, set_attr_in};
 use super::protocol::{self, op, MadeInfo, Reader};
 use super::worker::Worker;
-use crate::env::{Action, EnvError, Info};
+use crate::env::{check_action, Action, EnvError, Info};
 use crate::schedule::Schedule;
 use crate::space::Space;
 use crate::vector::{EpisodeEnd, VecStep, VectorEnv};
@@ -83,12 +83,7 @@ impl GymVectorEnv {
         let made = made.expect("at least one worker");
         let id = format!("gym:{}", cfg.id);
         if let Some(s) = &schedule {
-            s.check()?;
-            for st in &s.stages {
-                for (name, &v) in &st.params {
-                    check_param(&id, &made.params, name, v)?;
-                }
-            }
+            s.check_against(&id, &made.params)?;
         }
         let mut v = GymVectorEnv {
             id,
@@ -292,12 +287,7 @@ impl VectorEnv for GymVectorEnv {
             )));
         }
         for a in actions {
-            if !self.made.act_space.contains(a) {
-                return Err(EnvError::InvalidAction {
-                    action: a.clone(),
-                    space: self.made.act_space.describe(),
-                });
-            }
+            check_action(&self.made.act_space, a)?;
         }
         // Autoreset in the worker unless the next episode starts a new stage.
         let autoreset: Vec<bool> = (0..n)

@@ -11,9 +11,7 @@
 //! assert_eq!(env.step(&Action::Discrete(0)).unwrap().info.episode, Some((2.0, 2)));
 //! ```
 
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
-use crate::schedule::{Schedule, SharedCounter};
-use crate::space::Space;
+use crate::env::{forward_env, Action, Env, EnvError, Info, Step};
 
 /// Adds the finished episode's `(return, length)` to `info.episode`.
 #[derive(Debug, Clone)]
@@ -45,15 +43,8 @@ impl<E: Env> EpisodeStatistics<E> {
 }
 
 impl<E: Env> Env for EpisodeStatistics<E> {
-    fn id(&self) -> &str {
-        self.inner.id()
-    }
-    fn observation_space(&self) -> &Space {
-        self.inner.observation_space()
-    }
-    fn action_space(&self) -> &Space {
-        self.inner.action_space()
-    }
+    forward_env!(inner => id, observation_space, action_space, hidden_params, set_param,
+        stage, change_points, episodes_started, max_episode_steps, share_schedule_counter);
     fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
         let r = self.inner.reset(seed)?;
         self.ret = 0.0;
@@ -70,34 +61,10 @@ impl<E: Env> Env for EpisodeStatistics<E> {
         }
         Ok(s)
     }
-    fn hidden_params(&self) -> Vec<HiddenParam> {
-        self.inner.hidden_params()
-    }
-    fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
-        self.inner.set_param(name, value)
-    }
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
         let obs = self.inner.set_state(state)?;
         self.ret = 0.0;
         self.len = 0;
         Ok(obs)
-    }
-    fn stage(&self) -> usize {
-        self.inner.stage()
-    }
-    fn schedule(&self) -> Option<&Schedule> {
-        self.inner.schedule()
-    }
-    fn change_points(&self) -> Vec<u64> {
-        self.inner.change_points()
-    }
-    fn episodes_started(&self) -> Option<u64> {
-        self.inner.episodes_started()
-    }
-    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
-        self.inner.share_schedule_counter(counter)
-    }
-    fn max_episode_steps(&self) -> Option<u64> {
-        self.inner.max_episode_steps()
     }
 }

@@ -3,9 +3,10 @@
 //! episode's return and length in `info.episode`). The hidden-parameter
 //! schedule wrapper is [`crate::schedule::ScheduledEnv`].
 //!
-//! Every wrapper forwards the ground-truth accessors (`stage`, `schedule`,
-//! `change_points`, `episodes_started`) and the hidden parameters of the
-//! environment it wraps.
+//! Every wrapper forwards the ground-truth accessors (`stage`,
+//! `change_points`, `episodes_started`, `share_schedule_counter`) and the
+//! hidden parameters of the environment it wraps (with the crate's
+//! `forward_env!` macro, see [`crate::env`]).
 
 pub mod episode_statistics;
 pub mod time_limit;

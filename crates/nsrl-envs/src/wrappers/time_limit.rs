@@ -12,9 +12,7 @@
 //! assert!(env.step(&Action::Discrete(0)).is_err()); // needs a reset now
 //! ```
 
-use crate::env::{Action, Env, EnvError, HiddenParam, Info, Step};
-use crate::schedule::{Schedule, SharedCounter};
-use crate::space::Space;
+use crate::env::{forward_env, Action, Env, EnvError, Info, Phase, Step};
 
 /// Truncates episodes after a fixed number of steps.
 #[derive(Debug, Clone)]
@@ -22,8 +20,7 @@ pub struct TimeLimit<E> {
     inner: E,
     max_episode_steps: u64,
     elapsed: u64,
-    /// `None` before the first reset; `Some(true)` once the episode ended.
-    done: Option<bool>,
+    phase: Phase,
 }
 
 impl<E: Env> TimeLimit<E> {
@@ -34,7 +31,7 @@ impl<E: Env> TimeLimit<E> {
             inner,
             max_episode_steps: max_episode_steps.max(1),
             elapsed: 0,
-            done: None,
+            phase: Phase::NotReset,
         }
     }
     /// The wrapped environment.
@@ -52,64 +49,32 @@ impl<E: Env> TimeLimit<E> {
 }
 
 impl<E: Env> Env for TimeLimit<E> {
-    fn id(&self) -> &str {
-        self.inner.id()
-    }
-    fn observation_space(&self) -> &Space {
-        self.inner.observation_space()
-    }
-    fn action_space(&self) -> &Space {
-        self.inner.action_space()
-    }
+    forward_env!(inner => id, observation_space, action_space, hidden_params, set_param,
+        stage, change_points, episodes_started, share_schedule_counter);
     fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Info), EnvError> {
         let r = self.inner.reset(seed)?;
         self.elapsed = 0;
-        self.done = Some(false);
+        self.phase = Phase::Running;
         Ok(r)
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
-        match self.done {
-            None => return Err(EnvError::NotReset),
-            Some(true) => return Err(EnvError::NeedsReset),
-            Some(false) => {}
-        }
+        self.phase.check_step()?;
         let mut s = self.inner.step(action)?;
         self.elapsed += 1;
         if self.elapsed >= self.max_episode_steps {
             s.truncated = true;
         }
         if s.terminated || s.truncated {
-            self.done = Some(true);
+            self.phase = Phase::Done;
         }
         Ok(s)
-    }
-    fn hidden_params(&self) -> Vec<HiddenParam> {
-        self.inner.hidden_params()
-    }
-    fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
-        self.inner.set_param(name, value)
     }
     /// Sets the state and starts a fresh episode count there.
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f32>, EnvError> {
         let obs = self.inner.set_state(state)?;
         self.elapsed = 0;
-        self.done = Some(false);
+        self.phase = Phase::Running;
         Ok(obs)
-    }
-    fn stage(&self) -> usize {
-        self.inner.stage()
-    }
-    fn schedule(&self) -> Option<&Schedule> {
-        self.inner.schedule()
-    }
-    fn change_points(&self) -> Vec<u64> {
-        self.inner.change_points()
-    }
-    fn episodes_started(&self) -> Option<u64> {
-        self.inner.episodes_started()
-    }
-    fn share_schedule_counter(&mut self, counter: &SharedCounter) -> bool {
-        self.inner.share_schedule_counter(counter)
     }
     fn max_episode_steps(&self) -> Option<u64> {
         Some(match self.inner.max_episode_steps() {

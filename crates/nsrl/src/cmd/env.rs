@@ -104,7 +104,6 @@ fn list(a: ListArgs) -> anyhow::Result<()> {
                     info.action_space = Some(env.action_space().clone());
                     info.hidden_params = env.hidden_params();
                     info.max_episode_steps = env.max_episode_steps();
-                    info.schedule = env.schedule().cloned();
                 }
             }
             info
