@@ -30,6 +30,19 @@ impl Decision {
         score: None,
         extent: None,
     };
+
+    /// The decision of a two-sample permutation test at level `alpha`:
+    /// changed when p < α (p = 1 without permutations), score = the
+    /// statistic, extent = the statistic floored at 0.
+    pub(crate) fn from_test(t: &crate::stats::permutation::TestResult, alpha: f64) -> Self {
+        let p = t.p_value.unwrap_or(1.0);
+        Decision {
+            changed: p < alpha,
+            p_value: Some(p),
+            score: Some(t.statistic),
+            extent: Some(t.statistic.max(0.0)),
+        }
+    }
 }
 
 /// How a detector's rows are grouped into updates.
@@ -59,6 +72,15 @@ pub trait Detector: Send + std::fmt::Debug {
     fn width(&self) -> Option<usize>;
     /// Feeds one update (one row, or one episode's rows).
     fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision>;
+    /// Feeds one episode's rows together with its index (the label of the
+    /// episode column), for episode-structured detectors that count in
+    /// episode numbers (`dynamics-residual`'s refractory period); by default
+    /// the index is ignored and the rows go to [`Detector::update_rows`].
+    /// [`run_rows`] calls this for [`Structure::PerEpisode`] detectors.
+    fn update_episode_rows(&mut self, episode: i64, rows: &[Vec<f64>]) -> Result<Decision> {
+        let _ = episode;
+        self.update_rows(rows)
+    }
     /// Whether the last update declared a change.
     fn drift_detected(&self) -> bool {
         self.last_decision().changed
@@ -161,7 +183,7 @@ pub fn run_rows(det: &mut dyn Detector, rows: &[Vec<f64>]) -> Result<Vec<Alarm>>
                 }
                 let block: Vec<Vec<f64>> =
                     rows[start..end].iter().map(|r| r[1..].to_vec()).collect();
-                let d = det.update_rows(&block)?;
+                let d = det.update_episode_rows(ep, &block)?;
                 if d.changed {
                     alarms.push(Alarm {
                         t: end - 1,

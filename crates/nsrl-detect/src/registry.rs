@@ -142,8 +142,8 @@ pub fn list_detectors() -> Vec<DetectorInfo> {
         info::<AdwinConfig>("adwin", "ADWIN adaptive windowing (river's semantics)", "x", PerRow),
         info::<DynamicsResidualConfig>(
             "dynamics-residual",
-            "One-step dynamics model residuals per episode vs the reference since the last alarm",
-            "episode, s..., a..., s'...",
+            "One-step dynamics model residuals per episode vs the reference since the last alarm; with confirm, null_margin, refractory_episodes: darl-plus's rule",
+            "episode, s..., a..., s'... (a: action_dim values, or the action index with action_encoding sign / one-hot)",
             PerEpisode,
         ),
     ]

@@ -23,6 +23,12 @@ pub(crate) fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
+/// The rows of `x` then `y` as one pooled sample (the permutation tests'
+/// layout: indices below `x.len()` are x's).
+pub(crate) fn pooled<'a>(x: &'a [Vec<f64>], y: &'a [Vec<f64>]) -> Vec<&'a [f64]> {
+    x.iter().chain(y).map(|r| r.as_slice()).collect()
+}
+
 /// Mean of a slice (NaN when empty).
 pub(crate) fn mean(x: &[f64]) -> f64 {
     x.iter().sum::<f64>() / x.len() as f64

@@ -63,7 +63,7 @@
 //! assert_eq!(alarms, vec![10]);
 //! ```
 
-use crate::decision::{Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
 use crate::stats::ot::wasserstein_test;
 use crate::util::rng;
@@ -314,23 +314,4 @@ impl BehaviourW1 {
 
 decision_accessors!(BehaviourW1);
 
-impl Detector for BehaviourW1 {
-    fn id(&self) -> &'static str {
-        "behaviour-w1"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerEpisode
-    }
-    fn width(&self) -> Option<usize> {
-        None
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        self.update(rows)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        BehaviourW1::reset(self)
-    }
-}
+per_episode_detector!(BehaviourW1, "behaviour-w1");

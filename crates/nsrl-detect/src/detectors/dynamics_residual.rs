@@ -3,7 +3,9 @@
 //! dynamics model (s, a) → s′ on the agent's own transitions since the last
 //! alarm, and test each new episode's residuals against the reference's
 //! (findings/dynamics-residual-study.md: F1 1.0 on held-out CartPole-NS seeds
-//! where every behaviour, reward and weight-update rule stayed ≤ 0.6).
+//! where every behaviour, reward and weight-update rule stayed ≤ 0.6). With
+//! the options of the section on confirmation below it is also the whole
+//! detection rule of the `darl-plus` method.
 //!
 //! Per new episode e, for each output dimension d:
 //! q_d = (mse_{e,d} + f_d) / (σ̂²_d + f_d), mse_{e,d} the episode's mean
@@ -12,21 +14,24 @@
 //! square (a relative floor: on noise-free, exactly linear dimensions both
 //! are rounding noise). The score is log₁₀ q = max_d log₁₀ q_d.
 //!
-//! Rules (`rule`):
+//! Rules (`rule`) deciding whether an episode is *anomalous*:
 //! * `f-test` (default; the study's best general rule):
-//!   p_d = P(F(n_e, n − p) > q_d); p = min_d p_d × dims (Bonferroni over dimensions); alarm when
-//!   p < α / `bonferroni_n` (Bonferroni over a run of that many episodes)
-//!   **and** q > `min_q` (minimum effect) **and**, with `empirical_null`,
-//!   log₁₀ q above every reference episode's leave-one-episode-out log₁₀ q.
-//!   The reported p-value is min(1, p × `bonferroni_n`).
-//! * `threshold`: alarm when log₁₀ q > `log10_threshold` (the study's simple
-//!   rule, 4 on noise-free CartPole).
+//!   p_d = P(F(n_e, n − p) > q_d); p = min_d p_d × dims (Bonferroni over
+//!   dimensions); anomalous when p < α / `bonferroni_n` (Bonferroni over a
+//!   run of that many episodes) **and** q > `min_q` (minimum effect) **and**,
+//!   with `empirical_null`, log₁₀ q > `null_margin` + every reference
+//!   episode's leave-one-episode-out log₁₀ q. The reported p-value is
+//!   min(1, p × `bonferroni_n`).
+//! * `threshold`: anomalous when log₁₀ q > `log10_threshold` (the study's
+//!   simple rule, 4 on noise-free CartPole).
 //!
 //! No test until the reference holds at least `min_transitions` transitions
-//! from at least `min_episodes` episodes; episodes that do not alarm join the
-//! reference; on an alarm the reference is cleared and the alarming episode
+//! from at least `min_episodes` episodes; episodes that are not anomalous
+//! join the reference. With the default `confirm = 1` an anomalous episode
+//! is a declared change: the reference is cleared and the alarming episode
 //! starts the new one. `max_reference_episodes` > 0 keeps a sliding
-//! reference of that many episodes.
+//! reference of that many episodes. Score and extent of a decision are
+//! log₁₀ q.
 //!
 //! The model is pluggable ([`DynamicsModel`]); [`LinearModel`] is online
 //! least squares of s′ − s (or s′) on (s, a, 1) from per-episode sufficient
@@ -44,6 +49,76 @@
 //! linear model's misfit, q > 10), while log₁₀ q > 4 stays quiet. On
 //! noise-free physics the threshold rule is the safer one; on noisy
 //! transitions only the F-test rule works (`tests/streams.rs`).
+//!
+//! # Confirmation, a margin over the null, a refractory period
+//!
+//! Three options, off by default, make the rule robust on a *learning*
+//! agent's transitions; `darl-plus` runs `confirm = 3`, `null_margin = 0.9`,
+//! `refractory_episodes = 50` (with `action_encoding = sign` on CartPole's
+//! two actions).
+//!
+//! * **`confirm`** (1..=100): an anomalous episode is held out of the
+//!   reference (*pending*), and a change is declared only when `confirm`
+//!   consecutive episodes are anomalous against the same reference; the
+//!   reference is then cleared and refilled with the pending episodes. If an
+//!   episode that is not anomalous comes first, the pending episodes were
+//!   ordinary: they and it join the reference. Why: on noise-free dynamics
+//!   the residual is model misfit, not noise; it drifts as the policy visits
+//!   new states, and a single anomalous episode is then often the policy,
+//!   not the world (on the Table 3.1 stream the single-episode rule raised 3
+//!   false alarms in one run, at log₁₀ q ≈ 1–2 against 5.6–6.9 at the
+//!   changes). An environment change persists: every later episode runs
+//!   under the new dynamics. Under the empirical null a stationary episode
+//!   beats the worst leave-one-out episode of n reference episodes with
+//!   probability about 1/(n + 1), `confirm` consecutive ones about
+//!   1/(n + 1)^confirm; a real change costs `confirm − 1` episodes of delay.
+//! * **`null_margin`** (0..=10; only with `rule = f-test` and
+//!   `empirical_null`): the episode must beat the empirical null by this much
+//!   in log₁₀ q. darl-plus's 0.9 (nearly tenfold) comes from a study of PPO
+//!   streams (seeds 0–1, before its 5-seed runs): episodes that passed the
+//!   plain null without a change beat it by at most 0.72 on the Table 3.1
+//!   stream, true changes by 4.3–5.5 there and by 1.07–2.1 under velocity
+//!   noise σ = 0.05; 0.9 sits between the two.
+//! * **`refractory_episodes`** (0..=100000; 0 = off): after a change declared
+//!   at episode i, a change confirmed at episode j is declared only if
+//!   j − i ≥ `refractory_episodes`. One confirmed inside that window is not
+//!   declared, but the reference still restarts from its confirming
+//!   episodes. Why: after a change the agent relearns for tens of episodes,
+//!   its states move while the fresh reference is still small; darl-plus's
+//!   first 3-seed run with 25 raised its false alarms 26–60 episodes after a
+//!   change, hence 50. Two real changes closer than this merge into one.
+//!
+//! A declared change reports the p-value (f-test rule), score and extent of
+//! the *first* pending episode (the change's onset); any other decision
+//! reports the current episode's. Episode numbers i, j are the `index` given
+//! to [`DynamicsResidual::update_episode`] or, on rows, the episode column;
+//! [`DynamicsResidual::update`] numbers episodes on from the last one
+//! (0, 1, 2, … from the start). With [`DynamicsResidual::set_trace`] the
+//! detector records every tested episode's [`EpisodeTest`] (for studies).
+//!
+//! # Actions
+//!
+//! Transitions carry raw actions; `action_encoding` turns them into model
+//! inputs, as darl-plus does:
+//! * `raw` (default): as given, `action_dim` values (continuous actions, or
+//!   actions encoded by the caller);
+//! * `sign`: two discrete actions, one value, the action index: a > 0.5 →
+//!   +1, otherwise −1 (`action_dim` must be 1);
+//! * `one-hot`: n = `action_dim` discrete actions, one value, the action
+//!   index: rounded, clamped to 0..n−1, one-hot over n inputs.
+//!
+//! # Rows (`nsrl detect`, [`crate::run_rows`])
+//!
+//! One CSV row per transition, `episode, s_1 … s_D, a_1 … a_K, s′_1 … s′_D`:
+//! the episode index (an integer), the state, the raw action (K =
+//! `action_dim` with `raw`, K = 1 with `sign` and `one-hot`: the action
+//! index) and the next state, D = `state_dim` (0 = inferred from the row
+//! width W as (W − 1 − K) / 2). Consecutive rows with the same episode index
+//! form one episode, in time order; an episode's index is the episode number
+//! that `refractory_episodes` counts in. An episode of T steps with states
+//! x_0 … x_T has T rows (s = x_t, a = the action taken at x_t, s′ = x_{t+1}).
+//! The values are parsed as f64, so rows written with Rust's `{}` (shortest
+//! round-trip) format replay bit for bit.
 //!
 //! ```
 //! use nsrl_detect::detectors::dynamics_residual::{DynamicsResidualConfig, Transition};
@@ -70,366 +145,42 @@
 //! }
 //! assert_eq!(alarms, vec![12]);
 //! ```
+//!
+//! darl-plus's rule on rows `episode, s, a, s′` (a ∈ {0, 1}), as
+//! `nsrl detect --detector dynamics-residual --set confirm=3 …` runs it:
+//!
+//! ```
+//! use nsrl_detect::{build_detector, registry::parse_options, run_rows};
+//! let set = ["confirm=3", "null_margin=0.9", "refractory_episodes=50", "action_encoding=sign"];
+//! let opts = parse_options(&set.map(String::from)).unwrap();
+//! let mut det = build_detector("dynamics-residual", &opts, 0).unwrap();
+//! // s' = s + 0.1 (2a − 1) g + a small wobble; g = 1, then 3 from episode 30.
+//! let mut rows = Vec::new();
+//! for ep in 0..60u64 {
+//!     let g = if ep >= 30 { 3.0 } else { 1.0 };
+//!     let mut s = 0.0;
+//!     for t in 0..59u64 {
+//!         let a = ((t * 7 + ep * 3) % 5 > 1) as u8 as f64;
+//!         let wobble = 1e-3 * (((t * 13 + ep * 17) % 11) as f64 - 5.0);
+//!         let s2 = s + 0.1 * (2.0 * a - 1.0) * g + wobble;
+//!         rows.push(vec![ep as f64, s, a, s2]);
+//!         s = s2;
+//!     }
+//! }
+//! let alarms = run_rows(det.as_mut(), &rows).unwrap();
+//! // Episodes 30, 31 and 32 are anomalous: declared when 32 ends.
+//! assert_eq!(alarms.iter().map(|a| a.episode).collect::<Vec<_>>(), vec![Some(32)]);
+//! ```
 
-use crate::decision::{Decision, Detector, Structure};
+mod model;
+mod rule;
+
+pub use model::{DynamicsModel, Features, LinearModel, Target, Transition};
+pub use rule::{DynamicsResidual, EpisodeTest};
+
 use crate::error::{bad, DetectError, Result};
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
-use std::collections::VecDeque;
-
-/// One transition (s, a, s′).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Transition {
-    /// The state.
-    pub s: Vec<f64>,
-    /// The action (encode discrete actions as ±1 or one-hot).
-    pub a: Vec<f64>,
-    /// The next state.
-    pub s_next: Vec<f64>,
-}
-
-/// A one-step dynamics model fitted on a reference set of episodes.
-pub trait DynamicsModel: Send + std::fmt::Debug {
-    /// Output dimensions (residual components) = the state dimension.
-    fn output_dim(&self) -> usize;
-    /// The action dimension the model expects.
-    fn action_dim(&self) -> usize;
-    /// Number of fitted parameters per output (for degrees of freedom).
-    fn n_params(&self) -> usize;
-    /// Residuals (target − prediction) of each transition under the current
-    /// fit, row per transition; `None` while the model cannot predict.
-    fn residuals(&self, episode: &[Transition]) -> Option<Vec<Vec<f64>>>;
-    /// Adds an episode to the reference and refits.
-    fn add_episode(&mut self, episode: &[Transition]);
-    /// Drops the oldest reference episode and refits.
-    fn remove_oldest(&mut self);
-    /// The reference's residual variance per output and its degrees of
-    /// freedom; `None` while undefined.
-    fn reference_variance(&self) -> Option<(Vec<f64>, f64)>;
-    /// The target's mean square per output over the reference (for the
-    /// relative variance floor).
-    fn target_mean_square(&self) -> Vec<f64>;
-    /// Leave-one-episode-out mean squared residuals per reference episode
-    /// and output.
-    fn loo_mse(&self) -> Vec<Vec<f64>>;
-    /// Empties the reference.
-    fn clear(&mut self);
-    /// Transitions in the reference.
-    fn transitions(&self) -> usize;
-    /// Episodes in the reference.
-    fn episodes(&self) -> usize;
-}
-
-/// What the linear model predicts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Target {
-    /// s′ − s.
-    Delta,
-    /// s′.
-    Next,
-}
-
-/// The regressors of the least-squares model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Features {
-    /// (s, a, 1).
-    Linear,
-    /// (s, a, all products u_i u_j for i ≤ j of u = (s, a), 1): second-order
-    /// terms absorb much of a smooth system's misfit.
-    Quadratic,
-}
-
-/// Sufficient statistics of least squares: XᵀX (p × p), XᵀY (p × d), Σy²
-/// per output, n.
-#[derive(Debug, Clone)]
-struct Suff {
-    xtx: Vec<f64>,
-    xty: Vec<f64>,
-    yy: Vec<f64>,
-    n: usize,
-}
-
-impl Suff {
-    fn zeros(p: usize, d: usize) -> Self {
-        Self {
-            xtx: vec![0.0; p * p],
-            xty: vec![0.0; p * d],
-            yy: vec![0.0; d],
-            n: 0,
-        }
-    }
-    fn add(&mut self, o: &Suff, sign: f64) {
-        for (a, b) in self.xtx.iter_mut().zip(&o.xtx) {
-            *a += sign * b;
-        }
-        for (a, b) in self.xty.iter_mut().zip(&o.xty) {
-            *a += sign * b;
-        }
-        for (a, b) in self.yy.iter_mut().zip(&o.yy) {
-            *a += sign * b;
-        }
-        if sign > 0.0 {
-            self.n += o.n;
-        } else {
-            self.n -= o.n;
-        }
-    }
-}
-
-/// Solves (A + λ I) B = C for symmetric positive definite A (p × p) and
-/// C (p × d) by Cholesky; `None` if not positive definite.
-fn chol_solve(a: &[f64], c: &[f64], p: usize, d: usize, ridge: f64) -> Option<Vec<f64>> {
-    let tr: f64 = (0..p).map(|i| a[i * p + i]).sum::<f64>() / p as f64;
-    let lam = ridge * tr.max(1e-300);
-    let mut l = vec![0.0; p * p];
-    for i in 0..p {
-        for j in 0..=i {
-            let mut s = a[i * p + j] + if i == j { lam } else { 0.0 };
-            for k in 0..j {
-                s -= l[i * p + k] * l[j * p + k];
-            }
-            if i == j {
-                if s <= 0.0 || !s.is_finite() {
-                    return None;
-                }
-                l[i * p + i] = s.sqrt();
-            } else {
-                l[i * p + j] = s / l[j * p + j];
-            }
-        }
-    }
-    let mut b = c.to_vec();
-    for col in 0..d {
-        // forward: L z = c
-        for i in 0..p {
-            let mut s = b[i * d + col];
-            for k in 0..i {
-                s -= l[i * p + k] * b[k * d + col];
-            }
-            b[i * d + col] = s / l[i * p + i];
-        }
-        // backward: Lᵀ x = z
-        for i in (0..p).rev() {
-            let mut s = b[i * d + col];
-            for k in i + 1..p {
-                s -= l[k * p + i] * b[k * d + col];
-            }
-            b[i * d + col] = s / l[i * p + i];
-        }
-    }
-    Some(b)
-}
-
-/// Online least squares of the target on (s, a, 1).
-#[derive(Debug, Clone)]
-pub struct LinearModel {
-    state_dim: usize,
-    action_dim: usize,
-    features: Features,
-    target: Target,
-    ridge: f64,
-    episodes: VecDeque<Suff>,
-    total: Suff,
-    coef: Option<Vec<f64>>,
-}
-
-impl LinearModel {
-    /// A model for the given dimensions, regressors, target and relative
-    /// ridge.
-    pub fn new(
-        state_dim: usize,
-        action_dim: usize,
-        features: Features,
-        target: Target,
-        ridge: f64,
-    ) -> Self {
-        let u = state_dim + action_dim;
-        let p = match features {
-            Features::Linear => u + 1,
-            Features::Quadratic => u + u * (u + 1) / 2 + 1,
-        };
-        Self {
-            state_dim,
-            action_dim,
-            features,
-            target,
-            ridge,
-            episodes: VecDeque::new(),
-            total: Suff::zeros(p, state_dim),
-            coef: None,
-        }
-    }
-
-    fn p(&self) -> usize {
-        let u = self.state_dim + self.action_dim;
-        match self.features {
-            Features::Linear => u + 1,
-            Features::Quadratic => u + u * (u + 1) / 2 + 1,
-        }
-    }
-
-    fn features(&self, t: &Transition, x: &mut Vec<f64>, y: &mut Vec<f64>) {
-        x.clear();
-        x.extend_from_slice(&t.s);
-        x.extend_from_slice(&t.a);
-        if self.features == Features::Quadratic {
-            let u = self.state_dim + self.action_dim;
-            for i in 0..u {
-                for j in i..u {
-                    x.push(x[i] * x[j]);
-                }
-            }
-        }
-        x.push(1.0);
-        y.clear();
-        match self.target {
-            Target::Delta => y.extend(t.s_next.iter().zip(&t.s).map(|(b, a)| b - a)),
-            Target::Next => y.extend_from_slice(&t.s_next),
-        }
-    }
-
-    #[allow(clippy::needless_range_loop)] // index loops mirror the matrix algebra
-    fn suff(&self, ep: &[Transition]) -> Suff {
-        let (p, d) = (self.p(), self.state_dim);
-        let mut s = Suff::zeros(p, d);
-        let (mut x, mut y) = (Vec::new(), Vec::new());
-        for t in ep {
-            self.features(t, &mut x, &mut y);
-            for i in 0..p {
-                for j in 0..p {
-                    s.xtx[i * p + j] += x[i] * x[j];
-                }
-                for k in 0..d {
-                    s.xty[i * d + k] += x[i] * y[k];
-                }
-            }
-            for k in 0..d {
-                s.yy[k] += y[k] * y[k];
-            }
-            s.n += 1;
-        }
-        s
-    }
-
-    fn refit(&mut self) {
-        self.coef = if self.total.n > 0 {
-            chol_solve(
-                &self.total.xtx,
-                &self.total.xty,
-                self.p(),
-                self.state_dim,
-                self.ridge,
-            )
-        } else {
-            None
-        };
-    }
-
-    /// RSS per output of statistics `s` under coefficients `b`.
-    fn rss(&self, s: &Suff, b: &[f64]) -> Vec<f64> {
-        let (p, d) = (self.p(), self.state_dim);
-        (0..d)
-            .map(|k| {
-                let mut v = s.yy[k];
-                for i in 0..p {
-                    v -= 2.0 * b[i * d + k] * s.xty[i * d + k];
-                    let mut row = 0.0;
-                    for j in 0..p {
-                        row += s.xtx[i * p + j] * b[j * d + k];
-                    }
-                    v += b[i * d + k] * row;
-                }
-                v.max(0.0)
-            })
-            .collect()
-    }
-}
-
-impl DynamicsModel for LinearModel {
-    fn output_dim(&self) -> usize {
-        self.state_dim
-    }
-    fn action_dim(&self) -> usize {
-        self.action_dim
-    }
-    fn n_params(&self) -> usize {
-        self.p()
-    }
-    fn residuals(&self, episode: &[Transition]) -> Option<Vec<Vec<f64>>> {
-        let b = self.coef.as_ref()?;
-        let (p, d) = (self.p(), self.state_dim);
-        let (mut x, mut y) = (Vec::new(), Vec::new());
-        Some(
-            episode
-                .iter()
-                .map(|t| {
-                    self.features(t, &mut x, &mut y);
-                    (0..d)
-                        .map(|k| y[k] - (0..p).map(|i| x[i] * b[i * d + k]).sum::<f64>())
-                        .collect()
-                })
-                .collect(),
-        )
-    }
-    fn add_episode(&mut self, episode: &[Transition]) {
-        let s = self.suff(episode);
-        self.total.add(&s, 1.0);
-        self.episodes.push_back(s);
-        self.refit();
-    }
-    fn remove_oldest(&mut self) {
-        if let Some(s) = self.episodes.pop_front() {
-            self.total.add(&s, -1.0);
-            self.refit();
-        }
-    }
-    fn reference_variance(&self) -> Option<(Vec<f64>, f64)> {
-        let b = self.coef.as_ref()?;
-        let df = self.total.n as f64 - self.p() as f64;
-        if df < 1.0 {
-            return None;
-        }
-        Some((
-            self.rss(&self.total, b).iter().map(|r| r / df).collect(),
-            df,
-        ))
-    }
-    fn target_mean_square(&self) -> Vec<f64> {
-        self.total
-            .yy
-            .iter()
-            .map(|v| v / self.total.n.max(1) as f64)
-            .collect()
-    }
-    fn loo_mse(&self) -> Vec<Vec<f64>> {
-        let (p, d) = (self.p(), self.state_dim);
-        let mut out = Vec::with_capacity(self.episodes.len());
-        for e in &self.episodes {
-            if e.n == 0 {
-                continue;
-            }
-            let mut rest = self.total.clone();
-            rest.add(e, -1.0);
-            if let Some(b) = chol_solve(&rest.xtx, &rest.xty, p, d, self.ridge) {
-                out.push(self.rss(e, &b).iter().map(|r| r / e.n as f64).collect());
-            }
-        }
-        out
-    }
-    fn clear(&mut self) {
-        self.episodes.clear();
-        self.total = Suff::zeros(self.p(), self.state_dim);
-        self.coef = None;
-    }
-    fn transitions(&self) -> usize {
-        self.total.n
-    }
-    fn episodes(&self) -> usize {
-        self.episodes.len()
-    }
-}
 
 /// The decision rule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -441,15 +192,66 @@ pub enum ResidualRule {
     Threshold,
 }
 
+/// How raw actions become model inputs (module doc, "Actions").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActionEncoding {
+    /// As given: `action_dim` values.
+    Raw,
+    /// Two discrete actions, given as the index: a > 0.5 → +1, otherwise −1.
+    Sign,
+    /// `action_dim` discrete actions, given as the index: one-hot.
+    OneHot,
+}
+
+impl ActionEncoding {
+    /// Values per raw action and per encoded action (the model's input), for
+    /// `action_dim` as configured.
+    pub fn widths(self, action_dim: usize) -> (usize, usize) {
+        match self {
+            ActionEncoding::Raw => (action_dim, action_dim),
+            ActionEncoding::Sign => (1, 1),
+            ActionEncoding::OneHot => (1, action_dim),
+        }
+    }
+
+    /// The option's value: `raw`, `sign` or `one-hot`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ActionEncoding::Raw => "raw",
+            ActionEncoding::Sign => "sign",
+            ActionEncoding::OneHot => "one-hot",
+        }
+    }
+
+    /// Encodes one raw action, checked to have the raw width, for a model
+    /// taking `n` ≥ 1 action inputs.
+    fn encode(self, a: &[f64], n: usize) -> Vec<f64> {
+        match self {
+            ActionEncoding::Raw => a.to_vec(),
+            ActionEncoding::Sign => vec![if a[0] > 0.5 { 1.0 } else { -1.0 }],
+            ActionEncoding::OneHot => {
+                let mut v = vec![0.0; n];
+                let i = (a[0].round().max(0.0) as usize).min(n - 1);
+                v[i] = 1.0;
+                v
+            }
+        }
+    }
+}
+
 /// Configuration of [`DynamicsResidual`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DynamicsResidualConfig {
     /// State dimension; 0 = infer from the row width (rows only) as
-    /// (width − action_dim) / 2.
+    /// (width − raw action width) / 2.
     pub state_dim: usize,
-    /// Action dimension (≥ 1).
+    /// Action dimension (≥ 1): raw action values with `raw`, the number of
+    /// actions with `one-hot`, 1 with `sign`.
     pub action_dim: usize,
+    /// `raw`, `sign` (two discrete actions → ±1) or `one-hot`.
+    pub action_encoding: ActionEncoding,
     /// `delta` (s′ − s) or `next` (s′).
     pub target: Target,
     /// Regressors of the built-in model: `linear` or `quadratic`.
@@ -464,8 +266,17 @@ pub struct DynamicsResidualConfig {
     pub min_q: f64,
     /// `f-test`: also require log₁₀ q above the leave-one-episode-out null.
     pub empirical_null: bool,
-    /// `threshold`: alarm when log₁₀ q exceeds this.
+    /// `f-test` with `empirical_null`: log₁₀ q must exceed the null by this
+    /// much, in [0, 10].
+    pub null_margin: f64,
+    /// `threshold`: anomalous when log₁₀ q exceeds this.
     pub log10_threshold: f64,
+    /// Consecutive anomalous episodes that declare a change, 1..=100 (1 =
+    /// every anomalous episode).
+    pub confirm: usize,
+    /// Episodes after a declared change in which no change is declared,
+    /// 0..=100000 (0 = none).
+    pub refractory_episodes: u64,
     /// Reference transitions needed before testing (≥ 1).
     pub min_transitions: usize,
     /// Reference episodes needed before testing (≥ 1).
@@ -484,6 +295,7 @@ impl Default for DynamicsResidualConfig {
         Self {
             state_dim: 0,
             action_dim: 1,
+            action_encoding: ActionEncoding::Raw,
             target: Target::Delta,
             features: Features::Linear,
             rule: ResidualRule::FTest,
@@ -491,7 +303,10 @@ impl Default for DynamicsResidualConfig {
             bonferroni_n: 1000,
             min_q: 10.0,
             empirical_null: true,
+            null_margin: 0.0,
             log10_threshold: 4.0,
+            confirm: 1,
+            refractory_episodes: 0,
             min_transitions: 300,
             min_episodes: 5,
             max_reference_episodes: 0,
@@ -507,6 +322,13 @@ impl DynamicsResidualConfig {
         if self.action_dim < 1 {
             return Err(bad("action_dim", self.action_dim, "an integer >= 1"));
         }
+        if self.action_encoding == ActionEncoding::Sign && self.action_dim != 1 {
+            return Err(bad(
+                "action_dim",
+                self.action_dim,
+                "1 with action_encoding = sign",
+            ));
+        }
         if !(self.alpha > 0.0 && self.alpha < 1.0) {
             return Err(bad("alpha", self.alpha, "a number in (0, 1)"));
         }
@@ -516,11 +338,31 @@ impl DynamicsResidualConfig {
         if !(self.min_q >= 1.0 && self.min_q.is_finite()) {
             return Err(bad("min_q", self.min_q, "a finite number >= 1"));
         }
+        if !(0.0..=10.0).contains(&self.null_margin) {
+            return Err(bad("null_margin", self.null_margin, "a number in [0, 10]"));
+        }
+        if self.null_margin > 0.0 && !(self.rule == ResidualRule::FTest && self.empirical_null) {
+            return Err(bad(
+                "null_margin",
+                self.null_margin,
+                "0 unless rule = f-test and empirical_null = true",
+            ));
+        }
         if !self.log10_threshold.is_finite() {
             return Err(bad(
                 "log10_threshold",
                 self.log10_threshold,
                 "a finite number",
+            ));
+        }
+        if !(1..=100).contains(&self.confirm) {
+            return Err(bad("confirm", self.confirm, "an integer in 1..=100"));
+        }
+        if self.refractory_episodes > 100_000 {
+            return Err(bad(
+                "refractory_episodes",
+                self.refractory_episodes,
+                "an integer in 0..=100000",
             ));
         }
         if self.min_transitions < 1 {
@@ -542,14 +384,15 @@ impl DynamicsResidualConfig {
         Ok(())
     }
 
-    /// The statistics of the per-episode test of `episode` against the
-    /// reference `model` has been fitted on, without changing anything:
-    /// log₁₀ q (the `score` of [`DynamicsResidual::update`]), the F-test
-    /// p-value and the empirical null. `None` while the reference has fewer
-    /// than `min_transitions` transitions or `min_episodes` episodes, or when
-    /// the model gives no residuals or reference variance. The `rule`,
-    /// `alpha`, `bonferroni_n`, `min_q` and `empirical_null` fields are not
-    /// used: the caller applies the rule (darl-plus applies its own).
+    /// The statistics of the per-episode test of `episode` (actions encoded
+    /// as the model takes them) against the reference `model` has been
+    /// fitted on, without changing anything: log₁₀ q (the `score` of
+    /// [`DynamicsResidual::update`]), the F-test p-value and the empirical
+    /// null. `None` while the reference has fewer than `min_transitions`
+    /// transitions or `min_episodes` episodes, or when the model gives no
+    /// residuals or reference variance. Only `min_transitions`,
+    /// `min_episodes` and `var_floor` are used; [`DynamicsResidual`] applies
+    /// the rest of the rule.
     pub fn score_episode(
         &self,
         model: &dyn DynamicsModel,
@@ -587,35 +430,46 @@ impl DynamicsResidualConfig {
         })
     }
 
+    /// The model the config describes: [`LinearModel`] with `state_dim`
+    /// outputs and the encoded action width as inputs.
+    fn linear_model(&self, state_dim: usize) -> Box<dyn DynamicsModel> {
+        let (_, encoded) = self.action_encoding.widths(self.action_dim);
+        Box::new(LinearModel::new(
+            state_dim,
+            encoded,
+            self.features,
+            self.target,
+            self.ridge,
+        ))
+    }
+
     /// Builds the detector with the linear model (no randomness). With
-    /// `state_dim` 0 the model is made at the first episode.
+    /// `state_dim` 0 the model is made at the first episode of rows.
     pub fn build(&self, _seed: u64) -> Result<DynamicsResidual> {
         self.check()?;
-        let model: Option<Box<dyn DynamicsModel>> = (self.state_dim > 0).then(|| {
-            Box::new(LinearModel::new(
-                self.state_dim,
-                self.action_dim,
-                self.features,
-                self.target,
-                self.ridge,
-            )) as Box<dyn DynamicsModel>
-        });
-        Ok(DynamicsResidual {
-            cfg: self.clone(),
-            model,
-            last: Decision::NONE,
-        })
+        let model = (self.state_dim > 0).then(|| self.linear_model(self.state_dim));
+        Ok(DynamicsResidual::new(self.clone(), model))
     }
 
     /// Builds the detector around a given model (the dimension fields are
-    /// then unused).
+    /// then unused: the model's action dimension is the raw action width
+    /// with `raw`, the number of actions with `one-hot`, and must be 1 with
+    /// `sign`).
     pub fn build_with_model(&self, model: Box<dyn DynamicsModel>) -> Result<DynamicsResidual> {
         self.check()?;
-        Ok(DynamicsResidual {
-            cfg: self.clone(),
-            model: Some(model),
-            last: Decision::NONE,
-        })
+        let ad = model.action_dim();
+        let fits = match self.action_encoding {
+            ActionEncoding::Raw => true,
+            ActionEncoding::Sign => ad == 1,
+            ActionEncoding::OneHot => ad >= 1,
+        };
+        if !fits {
+            return Err(DetectError::Input(format!(
+                "dynamics-residual: a model with {ad} action inputs cannot take action_encoding = {}",
+                self.action_encoding.name()
+            )));
+        }
+        Ok(DynamicsResidual::new(self.clone(), Some(model)))
     }
 }
 
@@ -655,152 +509,94 @@ impl EpisodeScore {
     }
 }
 
-/// The dynamics-residual detector.
-#[derive(Debug)]
-pub struct DynamicsResidual {
-    cfg: DynamicsResidualConfig,
-    model: Option<Box<dyn DynamicsModel>>,
-    last: Decision,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{build_detector, registry::parse_options};
 
-impl DynamicsResidual {
-    /// Feeds one episode's transitions. Score and extent = log₁₀ q.
-    pub fn update(&mut self, episode: &[Transition]) -> Result<Decision> {
-        if episode.is_empty() {
-            self.last = Decision::NONE;
-            return Ok(self.last);
+    #[test]
+    fn check_names_each_new_field_and_its_range() {
+        let ok = DynamicsResidualConfig::default();
+        let cases = [
+            (
+                DynamicsResidualConfig {
+                    confirm: 0,
+                    ..ok.clone()
+                },
+                "`confirm`: 0 (allowed: an integer in 1..=100)",
+            ),
+            (
+                DynamicsResidualConfig {
+                    confirm: 101,
+                    ..ok.clone()
+                },
+                "`confirm`: 101",
+            ),
+            (
+                DynamicsResidualConfig {
+                    null_margin: 10.5,
+                    ..ok.clone()
+                },
+                "`null_margin`: 10.5 (allowed: a number in [0, 10])",
+            ),
+            (
+                DynamicsResidualConfig {
+                    null_margin: f64::NAN,
+                    ..ok.clone()
+                },
+                "`null_margin`: NaN",
+            ),
+            (
+                DynamicsResidualConfig {
+                    null_margin: 0.9,
+                    empirical_null: false,
+                    ..ok.clone()
+                },
+                "(allowed: 0 unless rule = f-test and empirical_null = true)",
+            ),
+            (
+                DynamicsResidualConfig {
+                    refractory_episodes: 100_001,
+                    ..ok.clone()
+                },
+                "`refractory_episodes`: 100001 (allowed: an integer in 0..=100000)",
+            ),
+            (
+                DynamicsResidualConfig {
+                    action_encoding: ActionEncoding::Sign,
+                    action_dim: 2,
+                    ..ok.clone()
+                },
+                "`action_dim`: 2 (allowed: 1 with action_encoding = sign)",
+            ),
+        ];
+        for (cfg, want) in cases {
+            let e = cfg.check().unwrap_err().to_string();
+            assert!(e.contains(want), "{e}");
         }
-        let model = self.model.as_mut().ok_or_else(|| {
-            DetectError::Input("dynamics-residual: state_dim is 0 and no model was given".into())
-        })?;
-        let d = model.output_dim();
-        let ad = model.action_dim();
-        for (i, t) in episode.iter().enumerate() {
-            if t.a.len() != ad
-                || t.a
-                    .iter()
-                    .chain(&t.s)
-                    .chain(&t.s_next)
-                    .any(|v| !v.is_finite())
-            {
-                return Err(DetectError::Input(format!(
-                    "dynamics-residual: transition {i} has an action of {} values (expected {ad}) or a non-finite value",
-                    t.a.len()
-                )));
-            }
-            if t.s.len() != d || t.s_next.len() != d {
-                return Err(DetectError::Input(format!(
-                    "dynamics-residual: transition {i} has states of {} and {} values, expected {d}",
-                    t.s.len(),
-                    t.s_next.len()
-                )));
-            }
-        }
-        let cfg = &self.cfg;
-        let mut dec = Decision::NONE;
-        if let Some(sc) = cfg.score_episode(&**model, episode) {
-            let log_q = sc.log_q;
-            dec.score = Some(log_q);
-            dec.extent = Some(log_q);
-            dec.changed = match cfg.rule {
-                ResidualRule::Threshold => log_q > cfg.log10_threshold,
-                ResidualRule::FTest => {
-                    let p = sc.p;
-                    let p_adj = (p * cfg.bonferroni_n as f64).min(1.0);
-                    dec.p_value = Some(p_adj);
-                    let mut alarm =
-                        p < cfg.alpha / cfg.bonferroni_n as f64 && log_q > cfg.min_q.log10();
-                    if alarm && cfg.empirical_null {
-                        alarm = log_q > sc.null_max(&**model);
-                    }
-                    alarm
-                }
-            };
-        }
-        if dec.changed {
-            model.clear();
-        }
-        model.add_episode(episode);
-        if cfg.max_reference_episodes > 0 {
-            while model.episodes() > cfg.max_reference_episodes {
-                model.remove_oldest();
-            }
-        }
-        self.last = dec;
-        Ok(dec)
-    }
-
-    /// Feeds one episode as rows `s…, a…, s′…`.
-    pub fn update_flat(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        let w = rows.first().map_or(0, |r| r.len());
-        if self.model.is_none() {
-            let ad = self.cfg.action_dim;
-            if w <= ad || !(w - ad).is_multiple_of(2) {
-                return Err(DetectError::Input(format!(
-                    "dynamics-residual: rows of {w} data columns cannot be s…, a…, s′… with action_dim {ad}; set state_dim and action_dim"
-                )));
-            }
-            let sd = (w - ad) / 2;
-            self.model = Some(Box::new(LinearModel::new(
-                sd,
-                ad,
-                self.cfg.features,
-                self.cfg.target,
-                self.cfg.ridge,
-            )));
-        }
-        let sd = self.model.as_ref().map_or(0, |m| m.output_dim());
-        let ad = self.cfg.action_dim;
-        if w != 2 * sd + ad {
-            return Err(DetectError::Input(format!(
-                "dynamics-residual: rows have {w} data columns, expected 2·state_dim + action_dim = {}",
-                2 * sd + ad
-            )));
-        }
-        let ep: Vec<Transition> = rows
-            .iter()
-            .map(|r| Transition {
-                s: r[..sd].to_vec(),
-                a: r[sd..sd + ad].to_vec(),
-                s_next: r[sd + ad..].to_vec(),
-            })
-            .collect();
-        self.update(&ep)
+        let e = build_detector(
+            "dynamics-residual",
+            &parse_options(&["action_encoding=signed".into()]).unwrap(),
+            0,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("`raw`") && e.contains("`sign`") && e.contains("`one-hot`"),
+            "{e}"
+        );
     }
 
-    /// The model, once made.
-    pub fn model(&self) -> Option<&dyn DynamicsModel> {
-        self.model.as_deref()
-    }
-
-    /// Forgets everything seen.
-    pub fn reset(&mut self) {
-        if let Some(m) = self.model.as_mut() {
-            m.clear();
-        }
-        self.last = Decision::NONE;
-    }
-}
-
-decision_accessors!(DynamicsResidual);
-
-impl Detector for DynamicsResidual {
-    fn id(&self) -> &'static str {
-        "dynamics-residual"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerEpisode
-    }
-    fn width(&self) -> Option<usize> {
-        (self.cfg.state_dim > 0).then(|| 2 * self.cfg.state_dim + self.cfg.action_dim)
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        self.update_flat(rows)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        DynamicsResidual::reset(self)
+    #[test]
+    fn actions_are_encoded_as_darl_plus_did() {
+        use ActionEncoding::*;
+        assert_eq!(Sign.encode(&[1.0], 1), vec![1.0]);
+        assert_eq!(Sign.encode(&[0.5], 1), vec![-1.0]);
+        assert_eq!(OneHot.encode(&[1.4], 3), vec![0.0, 1.0, 0.0]);
+        // Out of range: clamped.
+        assert_eq!(OneHot.encode(&[7.0], 3), vec![0.0, 0.0, 1.0]);
+        assert_eq!(OneHot.encode(&[-2.0], 3), vec![1.0, 0.0, 0.0]);
+        assert_eq!(Raw.encode(&[0.3, -2.0], 2), vec![0.3, -2.0]);
+        assert_eq!(OneHot.widths(4), (1, 4));
     }
 }

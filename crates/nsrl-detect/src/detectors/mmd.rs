@@ -32,7 +32,7 @@
 //! assert_eq!(alarms, vec![24]);
 //! ```
 
-use crate::decision::{Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
 use crate::stats::mmd::{mmd_test, Bandwidth};
 use crate::stats::permutation::Groups;
@@ -180,13 +180,7 @@ impl EpisodicMmd {
                 .map_or(Bandwidth::Median, Bandwidth::Fixed);
             if xa.len() >= 2 && xb.len() >= 2 {
                 let res = mmd_test(&xa, &xb, bw, self.cfg.permutations, seed ^ 1, groups)?;
-                let p = res.test.p_value.unwrap_or(1.0);
-                dec = Decision {
-                    changed: p < self.cfg.alpha,
-                    p_value: Some(p),
-                    score: Some(res.test.statistic),
-                    extent: Some(res.test.statistic.max(0.0)),
-                };
+                dec = Decision::from_test(&res.test, self.cfg.alpha);
             }
         }
         self.last = dec;
@@ -204,23 +198,4 @@ impl EpisodicMmd {
 
 decision_accessors!(EpisodicMmd);
 
-impl Detector for EpisodicMmd {
-    fn id(&self) -> &'static str {
-        "mmd"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerEpisode
-    }
-    fn width(&self) -> Option<usize> {
-        None
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        self.update(rows)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        EpisodicMmd::reset(self)
-    }
-}
+per_episode_detector!(EpisodicMmd, "mmd");

@@ -39,31 +39,19 @@ macro_rules! decision_accessors {
     };
 }
 
-/// Implements [`crate::Detector`] for a [`crate::Structure::PerRow`] detector
-/// that has a `last: Decision` field and inherent `update` and `reset`
-/// methods; `$id` is the command-line id.
-///
-/// * `per_row_detector!(Type, "id", scalar)`: one column per row (width 1),
-///   fed to `update(&mut self, x: f64) -> Decision`.
-/// * `per_row_detector!(Type, "id", vector)`: any width (fixed by the first
-///   row), fed to `update(&mut self, x: &[f64]) -> Result<Decision>`.
-macro_rules! per_row_detector {
-    ($ty:ident, $id:literal, scalar) => {
-        per_row_detector!(@impl $ty, $id, Some(1), |this, rows| Ok(
-            this.update($crate::decision::scalar($id, rows)?)
-        ));
-    };
-    ($ty:ident, $id:literal, vector) => {
-        per_row_detector!(@impl $ty, $id, None, |this, rows| this
-            .update($crate::decision::one_row($id, rows)?));
-    };
-    (@impl $ty:ident, $id:literal, $width:expr, |$this:ident, $rows:ident| $update:expr) => {
+/// Implements [`crate::Detector`] for a detector type that has a
+/// `last: Decision` field and an inherent `reset`: `$id` is the command-line
+/// id, `$structure` a [`crate::Structure`] variant, `$width` the
+/// [`crate::Detector::width`], and `|this, rows| update` feeds one update's
+/// rows to the typed `update`.
+macro_rules! impl_detector {
+    ($ty:ident, $id:literal, $structure:ident, $width:expr, |$this:ident, $rows:ident| $update:expr) => {
         impl $crate::decision::Detector for $ty {
             fn id(&self) -> &'static str {
                 $id
             }
             fn structure(&self) -> $crate::decision::Structure {
-                $crate::decision::Structure::PerRow
+                $crate::decision::Structure::$structure
             }
             fn width(&self) -> Option<usize> {
                 $width
@@ -82,6 +70,43 @@ macro_rules! per_row_detector {
                 $ty::reset(self)
             }
         }
+    };
+}
+
+/// Implements [`crate::Detector`] for a [`crate::Structure::PerRow`] detector
+/// that has a `last: Decision` field and inherent `update` and `reset`
+/// methods; `$id` is the command-line id.
+///
+/// * `per_row_detector!(Type, "id", scalar)`: one column per row (width 1),
+///   fed to `update(&mut self, x: f64) -> Decision`.
+/// * `per_row_detector!(Type, "id", vector)`: any width (fixed by the first
+///   row), fed to `update(&mut self, x: &[f64]) -> Result<Decision>`.
+macro_rules! per_row_detector {
+    ($ty:ident, $id:literal, scalar) => {
+        impl_detector!($ty, $id, PerRow, Some(1), |this, rows| Ok(
+            this.update($crate::decision::scalar($id, rows)?)
+        ));
+    };
+    ($ty:ident, $id:literal, vector) => {
+        impl_detector!($ty, $id, PerRow, None, |this, rows| this
+            .update($crate::decision::one_row($id, rows)?));
+    };
+}
+
+/// Implements [`crate::Detector`] for a [`crate::Structure::PerEpisode`]
+/// detector of any width that has a `last: Decision` field and an inherent
+/// `reset`; `$id` is the command-line id.
+///
+/// * `per_episode_detector!(Type, "id")`: an update's rows are fed to
+///   `update(&mut self, rows: &[Vec<f64>]) -> Result<Decision>`.
+/// * `per_episode_detector!(Type, "id", |this, rows| update)`: fed as the
+///   expression says.
+macro_rules! per_episode_detector {
+    ($ty:ident, $id:literal) => {
+        impl_detector!($ty, $id, PerEpisode, None, |this, rows| this.update(rows));
+    };
+    ($ty:ident, $id:literal, |$this:ident, $rows:ident| $update:expr) => {
+        impl_detector!($ty, $id, PerEpisode, None, |$this, $rows| $update);
     };
 }
 

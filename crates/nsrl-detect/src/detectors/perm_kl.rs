@@ -22,7 +22,7 @@
 //! assert_eq!(alarms, vec![224]);
 //! ```
 
-use super::two_window::TwoWindow;
+use super::two_window::{check_test_options, TwoWindow};
 use crate::decision::Decision;
 use crate::error::{bad, Result};
 use crate::stats::knn_kl::knn_kl_test;
@@ -65,16 +65,7 @@ impl PermKlConfig {
         if self.window <= self.k {
             return Err(bad("window", self.window, "an integer > k"));
         }
-        if self.stride < 1 {
-            return Err(bad("stride", self.stride, "an integer >= 1"));
-        }
-        if self.permutations < 1 {
-            return Err(bad("permutations", self.permutations, "an integer >= 1"));
-        }
-        if !(self.alpha > 0.0 && self.alpha < 1.0) {
-            return Err(bad("alpha", self.alpha, "a number in (0, 1)"));
-        }
-        Ok(())
+        check_test_options(self.stride, self.permutations, self.alpha)
     }
 
     /// Builds the detector; `seed` drives the permutations.
@@ -82,9 +73,7 @@ impl PermKlConfig {
         self.check()?;
         Ok(PermKl {
             cfg: self.clone(),
-            win: TwoWindow::new(self.window, self.stride),
-            seed,
-            tests: 0,
+            win: TwoWindow::new(self.window, self.stride, seed),
             last: Decision::NONE,
         })
     }
@@ -95,28 +84,16 @@ impl PermKlConfig {
 pub struct PermKl {
     cfg: PermKlConfig,
     win: TwoWindow,
-    seed: u64,
-    tests: u64,
     last: Decision,
 }
 
 impl PermKl {
     /// Feeds one point. Score = D̂(recent ‖ reference).
     pub fn update(&mut self, x: &[f64]) -> Result<Decision> {
-        if self.last.changed {
-            self.win.clear();
-        }
         let mut dec = Decision::NONE;
-        if let Some((a, b)) = self.win.push("perm-kl", x)? {
-            let seed = crate::util::next_test_seed(self.seed, &mut self.tests);
+        if let Some((a, b, seed)) = self.win.push("perm-kl", x, self.last.changed)? {
             let t = knn_kl_test(&b, &a, self.cfg.k, self.cfg.permutations, seed, None)?;
-            let p = t.p_value.unwrap_or(1.0);
-            dec = Decision {
-                changed: p < self.cfg.alpha,
-                p_value: Some(p),
-                score: Some(t.statistic),
-                extent: Some(t.statistic.max(0.0)),
-            };
+            dec = Decision::from_test(&t, self.cfg.alpha);
         }
         self.last = dec;
         Ok(dec)
@@ -125,7 +102,6 @@ impl PermKl {
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.win.reset();
-        self.tests = 0;
         self.last = Decision::NONE;
     }
 }

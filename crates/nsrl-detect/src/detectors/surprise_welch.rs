@@ -22,7 +22,7 @@
 //! assert_eq!(alarms, vec![5]);
 //! ```
 
-use crate::decision::{Decision, Detector, Structure};
+use crate::decision::Decision;
 use crate::error::{bad, Result};
 use crate::stats::welch::welch;
 use serde::{Deserialize, Serialize};
@@ -105,24 +105,7 @@ impl SurpriseWelch {
 
 decision_accessors!(SurpriseWelch);
 
-impl Detector for SurpriseWelch {
-    fn id(&self) -> &'static str {
-        "surprise-welch"
-    }
-    fn structure(&self) -> Structure {
-        Structure::PerEpisode
-    }
-    fn width(&self) -> Option<usize> {
-        None
-    }
-    fn update_rows(&mut self, rows: &[Vec<f64>]) -> Result<Decision> {
-        let v: Vec<f64> = rows.iter().flatten().copied().collect();
-        self.update(&v)
-    }
-    fn last_decision(&self) -> Decision {
-        self.last
-    }
-    fn reset(&mut self) {
-        SurpriseWelch::reset(self)
-    }
-}
+per_episode_detector!(SurpriseWelch, "surprise-welch", |this, rows| {
+    let v: Vec<f64> = rows.iter().flatten().copied().collect();
+    this.update(&v)
+});

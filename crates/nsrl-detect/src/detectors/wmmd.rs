@@ -25,7 +25,7 @@
 //! assert_eq!(alarms, vec![224]);
 //! ```
 
-use super::two_window::TwoWindow;
+use super::two_window::{check_test_options, TwoWindow};
 use crate::decision::Decision;
 use crate::error::{bad, Result};
 use crate::stats::mmd::Bandwidth;
@@ -36,7 +36,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WmmdConfig {
-    /// Rows per side (> k).
+    /// Rows per side (≥ 2).
     pub window: usize,
     /// Rows between tests (≥ 1).
     pub stride: usize,
@@ -69,16 +69,7 @@ impl WmmdConfig {
         if self.window < 2 {
             return Err(bad("window", self.window, "an integer >= 2"));
         }
-        if self.stride < 1 {
-            return Err(bad("stride", self.stride, "an integer >= 1"));
-        }
-        if self.permutations < 1 {
-            return Err(bad("permutations", self.permutations, "an integer >= 1"));
-        }
-        if !(self.alpha > 0.0 && self.alpha < 1.0) {
-            return Err(bad("alpha", self.alpha, "a number in (0, 1)"));
-        }
-        Ok(())
+        check_test_options(self.stride, self.permutations, self.alpha)
     }
 
     /// Builds the detector; `seed` drives the permutations.
@@ -86,9 +77,7 @@ impl WmmdConfig {
         self.check()?;
         Ok(Wmmd {
             cfg: self.clone(),
-            win: TwoWindow::new(self.window, self.stride),
-            seed,
-            tests: 0,
+            win: TwoWindow::new(self.window, self.stride, seed),
             last: Decision::NONE,
         })
     }
@@ -99,20 +88,14 @@ impl WmmdConfig {
 pub struct Wmmd {
     cfg: WmmdConfig,
     win: TwoWindow,
-    seed: u64,
-    tests: u64,
     last: Decision,
 }
 
 impl Wmmd {
     /// Feeds one point. Score = WMMD².
     pub fn update(&mut self, x: &[f64]) -> Result<Decision> {
-        if self.last.changed {
-            self.win.clear();
-        }
         let mut dec = Decision::NONE;
-        if let Some((a, b)) = self.win.push("wmmd", x)? {
-            let seed = crate::util::next_test_seed(self.seed, &mut self.tests);
+        if let Some((a, b, seed)) = self.win.push("wmmd", x, self.last.changed)? {
             let n = b.len();
             let wb: Vec<f64> = (0..n)
                 .map(|i| self.cfg.decay.powi((n - 1 - i) as i32))
@@ -127,13 +110,7 @@ impl Wmmd {
                 self.cfg.permutations,
                 seed,
             )?;
-            let p = t.p_value.unwrap_or(1.0);
-            dec = Decision {
-                changed: p < self.cfg.alpha,
-                p_value: Some(p),
-                score: Some(t.statistic),
-                extent: Some(t.statistic.max(0.0)),
-            };
+            dec = Decision::from_test(&t, self.cfg.alpha);
         }
         self.last = dec;
         Ok(dec)
@@ -142,7 +119,6 @@ impl Wmmd {
     /// Forgets everything seen.
     pub fn reset(&mut self) {
         self.win.reset();
-        self.tests = 0;
         self.last = Decision::NONE;
     }
 }

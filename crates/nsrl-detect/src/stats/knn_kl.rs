@@ -68,7 +68,7 @@ pub fn knn_kl_test(
             y.len()
         )));
     }
-    let pooled: Vec<&[f64]> = x.iter().chain(y).map(|r| r.as_slice()).collect();
+    let pooled = crate::util::pooled(x, y);
     permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
         estimate(&pooled, a, b, k, d)
     })

@@ -143,7 +143,7 @@ pub(crate) fn check_pair(name: &str, x: &[Vec<f64>], y: &[Vec<f64>], min: usize)
 
 /// MMD²_u between `x` and `y` with kernel bandwidth `sigma`.
 pub fn mmd2_unbiased(x: &[Vec<f64>], y: &[Vec<f64>], sigma: f64) -> f64 {
-    let pooled: Vec<&[f64]> = x.iter().chain(y).map(|r| r.as_slice()).collect();
+    let pooled = crate::util::pooled(x, y);
     let k = kernel_matrix(&pooled, sigma);
     let a: Vec<usize> = (0..x.len()).collect();
     let b: Vec<usize> = (x.len()..pooled.len()).collect();
@@ -161,7 +161,7 @@ pub fn mmd_test(
     groups: Option<Groups<'_>>,
 ) -> Result<MmdResult> {
     check_pair("mmd", x, y, 2)?;
-    let pooled: Vec<&[f64]> = x.iter().chain(y).map(|r| r.as_slice()).collect();
+    let pooled = crate::util::pooled(x, y);
     let sigma = match bandwidth {
         Bandwidth::Median => median_heuristic(&pooled),
         Bandwidth::Fixed(s) if s > 0.0 && s.is_finite() => s,

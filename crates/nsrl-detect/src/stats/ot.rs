@@ -273,7 +273,7 @@ pub fn wasserstein_test(
         return Err(bad("order", order, "1 or 2"));
     }
     check_pair("wasserstein", x, y, 1)?;
-    let pooled: Vec<&[f64]> = x.iter().chain(y).map(|r| r.as_slice()).collect();
+    let pooled = crate::util::pooled(x, y);
     let n = pooled.len();
     // Pooled distance matrix, so permutations only gather.
     let mut dist = vec![0.0; n * n];

@@ -44,7 +44,7 @@ pub fn wmmd_test(
         Ok(w.iter().map(|v| v / s).collect())
     };
     let (wx, wy) = (norm(wx)?, norm(wy)?);
-    let pooled: Vec<&[f64]> = x.iter().chain(y).map(|r| r.as_slice()).collect();
+    let pooled = crate::util::pooled(x, y);
     let sigma = match bandwidth {
         Bandwidth::Median => median_heuristic(&pooled),
         Bandwidth::Fixed(s) if s > 0.0 && s.is_finite() => s,
