@@ -181,7 +181,7 @@ fn backward(
     }
 }
 
-/// The loss terms of one minibatch, as [`crate::ppo::LossGrad`] reports them.
+/// The loss terms of one minibatch, as [`crate::loss::LossGrad`] reports them.
 pub(crate) struct FusedOut {
     pub loss: f64,
     pub policy_loss: f64,

@@ -1,30 +1,36 @@
-//! Hooks into a PPO update: how adapters (DARL, GEM, EWC, …) reshape the
-//! gradient or add a loss term without re-implementing PPO.
+//! Hooks into a learner's update: how adapters (DARL, GEM, EWC, …) reshape
+//! the gradient or add a loss term without re-implementing the learner.
 //!
-//! For every minibatch, [`crate::ppo::Ppo::update`] does, in order:
+//! For every minibatch, a learner's update ([`crate::learner::Learner::update`];
+//! PPO's is [`crate::ppo::Ppo::update`]) does, in order:
 //!
-//! 1. builds the PPO loss on the minibatch and, if [`UpdateHook::adds_loss`]
+//! 1. builds its loss on the minibatch and, if [`UpdateHook::adds_loss`]
 //!    says so, calls [`UpdateHook::extra_loss`] — a term returned there is
 //!    added to the loss before candle's autodiff (FDA/BADA-style
-//!    regularisers);
+//!    regularisers; [`crate::adapters::quadratic::QuadraticPenalty`] is one);
 //! 2. computes the flat gradient of the total loss (layout:
 //!    [`crate::layout::ParamLayout`]) and calls [`UpdateHook::on_gradient`]
 //!    with it, **mutable**: whatever vector the hook leaves there is used
 //!    (DARL/GEM projections, EWC penalties added as gradients). The hook can
 //!    read the current parameters and evaluate the same loss's gradient with
 //!    any other parameter set on the current minibatch
-//!    ([`GradContext::loss_grad_with`], DARL's `g_k`);
+//!    ([`GradContext::loss_grad_with`], DARL's `g_k`), or on any other
+//!    minibatch through [`GradContext::loss`] (GEM's stored memories);
 //! 3. clips the (possibly modified) gradient to `max_grad_norm` and takes
 //!    the Adam step.
 //!
-//! [`NoHook`] is plain PPO.
+//! [`NoHook`] is the plain learner.
+//!
+//! This module imports no learner: the loss is seen through
+//! [`MinibatchLoss`] ([`crate::loss`]) and the network through
+//! [`ActorCritic`] ([`crate::policy`]).
 
 use candle_core::{Tensor, Var};
 
 use crate::error::Result;
 use crate::layout::ParamLayout;
+use crate::loss::{LossGrad, MinibatchLoss};
 use crate::policy::ActorCritic;
-use crate::ppo::{LossGrad, PpoLoss};
 use crate::rollout::Minibatch;
 
 /// What a hook sees of the current minibatch when the gradient is ready.
@@ -43,15 +49,17 @@ pub struct GradContext<'a> {
     pub index: usize,
     /// Optimizer steps taken so far by the learner (before this one).
     pub step: u64,
-    pub(crate) loss: &'a PpoLoss,
+    /// The learner's loss (without hook terms), to evaluate at other
+    /// parameters or on other minibatches (e.g. GEM's stored ones).
+    pub loss: &'a dyn MinibatchLoss,
 }
 
 impl GradContext<'_> {
-    /// The PPO loss and its flat gradient evaluated with `params` (another
-    /// parameter set of the same layout, e.g. a stored old policy) on the
-    /// current minibatch. No hook terms are included.
+    /// The learner's loss and its flat gradient evaluated with `params`
+    /// (another parameter set of the same layout, e.g. a stored old policy)
+    /// on the current minibatch. No hook terms are included.
     pub fn loss_grad_with(&self, params: &[f32]) -> Result<LossGrad> {
-        self.loss.loss_and_grad(params, self.minibatch, None)
+        self.loss.loss_and_grad(params, self.minibatch)
     }
 }
 
@@ -59,8 +67,9 @@ impl GradContext<'_> {
 pub struct LossContext<'a> {
     /// The network (its forward functions build candle graphs).
     pub net: &'a ActorCritic,
-    /// The candle variables of the current parameters (layout order); a term
-    /// built from them is differentiated with the PPO loss.
+    /// The candle variables of the current parameters (layout order, each
+    /// shaped as its layout entry); a term built from them is
+    /// differentiated with the learner's loss.
     pub vars: &'a [Var],
     /// The minibatch observations as a `[B, obs_dim]` tensor.
     pub obs: &'a Tensor,
@@ -68,11 +77,11 @@ pub struct LossContext<'a> {
     pub minibatch: &'a Minibatch,
 }
 
-/// Called during [`crate::ppo::Ppo::update`]; both methods default to doing
-/// nothing.
+/// Called during a learner's update ([`crate::learner::Learner::update`]);
+/// every method defaults to doing nothing.
 pub trait UpdateHook {
     /// Whether [`UpdateHook::extra_loss`] may return a term. When false (the
-    /// default) the learner may compute the PPO gradient with its fused
+    /// default) the learner may compute its gradient with a fused
     /// engine and never call `extra_loss`; when true it builds the candle
     /// graph so the term can be differentiated with the loss.
     fn adds_loss(&self) -> bool {
@@ -93,7 +102,7 @@ pub trait UpdateHook {
     }
 }
 
-/// The hook of plain PPO: changes nothing.
+/// The hook of the plain learner: changes nothing.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoHook;
 

@@ -5,8 +5,13 @@
 //!
 //! * [`ppo`]: PPO with SB3/CleanRL/thesis presets and the stepwise API
 //!   (`collect` → `update(hook)`) that the thesis's methods build on;
+//! * [`learner`]: the [`Learner`] trait the generic gradient-method driver
+//!   runs (PPO implements it), with [`UpdateStats`] and the LR horizon;
+//! * [`loss`]: [`MinibatchLoss`], a learner's loss evaluated at any
+//!   parameters, and its result [`LossGrad`];
 //! * [`hook`]: how an adapter sees and rewrites each minibatch's flat
 //!   gradient, or adds a loss term;
+//! * [`adapters`]: DARL, GEM, EWC, and a quadratic (L2/EWC) loss penalty;
 //! * [`layout`]: parameters and gradients as one flat vector of named
 //!   tensors; per-layer norms and DARL's `d_c`;
 //! * [`policy`]: MLP actor (categorical / diagonal Gaussian) and critic;
@@ -15,7 +20,6 @@
 //! * [`adam`], [`init`], [`fast_tanh`]: optimizer, orthogonal
 //!   initialisation, a fast `tanh` op;
 //! * [`checkpoint`]: safetensors weights + optimizer + RNG + config;
-//! * [`trainer`]: a whole training run with its run folder (`nsrl train`).
 #![warn(missing_docs)]
 
 pub mod adam;
@@ -28,13 +32,16 @@ pub mod fused;
 pub mod hook;
 pub mod init;
 pub mod layout;
+pub mod learner;
+pub mod loss;
 pub mod policy;
 pub mod ppo;
 pub mod rollout;
-pub mod trainer;
 
 pub use error::{AgentError, Result};
 pub use hook::{NoHook, UpdateHook};
+pub use learner::Learner;
+pub use loss::{LossGrad, MinibatchLoss};
 pub use ppo::{Ppo, PpoConfig, UpdateStats};
 
 /// Makes candle's CPU kernels use one thread (sets `RAYON_NUM_THREADS=1`

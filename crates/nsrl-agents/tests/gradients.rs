@@ -4,23 +4,13 @@
 //! `loss_grad_with` evaluates another parameter set, and the candle gradient
 //! agrees with central finite differences.
 
+mod common;
+
+use common::cartpole_rollout as setup;
 use nsrl_agents::hook::{GradContext, UpdateHook};
 use nsrl_agents::layout::{dot, NetPart};
-use nsrl_agents::rollout::Rollout;
 use nsrl_agents::{NoHook, Ppo, PpoConfig, Result};
 use nsrl_envs::{SyncVectorEnv, VectorEnv};
-
-fn setup(cfg: PpoConfig) -> (Ppo, Rollout) {
-    nsrl_agents::single_threaded();
-    let mut envs = SyncVectorEnv::make("cartpole", cfg.n_envs, 3).unwrap();
-    let (o, a) = (
-        envs.single_observation_space().clone(),
-        envs.single_action_space().clone(),
-    );
-    let mut ppo = Ppo::new(cfg, &o, &a, 3).unwrap();
-    let r = ppo.collect(&mut envs).unwrap();
-    (ppo, r)
-}
 
 fn small() -> PpoConfig {
     PpoConfig {

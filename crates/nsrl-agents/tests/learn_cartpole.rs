@@ -4,17 +4,12 @@
 //! preset: all of seeds 0–4 reach 500, first crossing 475 after 28–39 k
 //! steps.
 
-use nsrl_agents::{NoHook, Ppo, PpoConfig};
-use nsrl_envs::{SyncVectorEnv, VectorEnv};
+mod common;
+
+use nsrl_agents::{NoHook, PpoConfig};
 
 fn train(seed: u64, steps: u64) -> (f64, Vec<f64>) {
-    let cfg = PpoConfig::sb3();
-    let mut envs = SyncVectorEnv::make("cartpole", cfg.n_envs, seed).unwrap();
-    let (o, a) = (
-        envs.single_observation_space().clone(),
-        envs.single_action_space().clone(),
-    );
-    let mut ppo = Ppo::new(cfg, &o, &a, seed).unwrap();
+    let (mut ppo, mut envs) = common::ppo_on("cartpole", PpoConfig::sb3(), seed);
     let mut rets = Vec::new();
     let t0 = std::time::Instant::now();
     while ppo.env_steps() < steps {

@@ -7,8 +7,9 @@
 //! lr 1e-3, 10 epochs) without its observation/reward normalisation and
 //! gSDE, and 256 steps per env per rollout.
 
-use nsrl_agents::{NoHook, Ppo, PpoConfig};
-use nsrl_envs::{SyncVectorEnv, VectorEnv};
+mod common;
+
+use nsrl_agents::{NoHook, PpoConfig};
 
 fn mean(x: &[f64]) -> f64 {
     x.iter().sum::<f64>() / x.len() as f64
@@ -28,12 +29,7 @@ fn gaussian_ppo_improves_on_pendulum() {
             gae_lambda: 0.95,
             ..PpoConfig::sb3()
         };
-        let mut envs = SyncVectorEnv::make("pendulum", cfg.n_envs, seed).unwrap();
-        let (o, a) = (
-            envs.single_observation_space().clone(),
-            envs.single_action_space().clone(),
-        );
-        let mut ppo = Ppo::new(cfg, &o, &a, seed).unwrap();
+        let (mut ppo, mut envs) = common::ppo_on("pendulum", cfg, seed);
         let mut rets = Vec::new();
         while ppo.env_steps() < 60_000 {
             let r = ppo.collect(&mut envs).unwrap();

@@ -273,6 +273,16 @@ mod tests {
         dot(a, b) / (norm(a) * norm(b))
     }
 
+    /// DARL's gradient with one reference `(g_1, d_m, d_c)`.
+    fn solve_one(
+        g: &[f32],
+        g1: &[f32],
+        d_m: f64,
+        d_c: Option<f64>,
+    ) -> Result<DarlSolution, AdapterError> {
+        darl_gradient(g, &[DarlRef { grad: g1, d_m, d_c }])
+    }
+
     #[test]
     fn no_references_leaves_g_alone() {
         let g = [1.0f32, -2.0, 0.5];
@@ -287,15 +297,7 @@ mod tests {
         // which maximises ḡᵀh on the unit ball, so the answer is g itself.
         let g = [1.0f32, 0.0, 0.0];
         let gk = [0.5f32, 0.866, 0.0];
-        let s = darl_gradient(
-            &g,
-            &[DarlRef {
-                grad: &gk,
-                d_m: 0.0,
-                d_c: None,
-            }],
-        )
-        .unwrap();
+        let s = solve_one(&g, &gk, 0.0, None).unwrap();
         for (a, b) in s.grad.iter().zip(g.iter()) {
             assert!((a - b).abs() < 1e-5, "{:?}", s.grad);
         }
@@ -383,15 +385,7 @@ mod tests {
         // at d_m = −1.
         let g = [1.0f32, 0.0];
         let g1 = [0.0f32, 1.0];
-        let s = darl_gradient(
-            &g,
-            &[DarlRef {
-                grad: &g1,
-                d_m: -1.0,
-                d_c: Some(2.0),
-            }],
-        )
-        .unwrap();
+        let s = solve_one(&g, &g1, -1.0, Some(2.0)).unwrap();
         assert_eq!(s.outcome, DarlOutcome::Full);
         assert!(
             (s.h[0] as f64 - 3f64.sqrt() / 2.0).abs() < 1e-5,
@@ -408,15 +402,7 @@ mod tests {
         // the answer is GEM-like: g_k = (−1, 3, 0)/…, d_m = 0.
         let g = [1.0f32, 0.0, 0.0];
         let gk = [-3.0f32, 1.0, 0.0];
-        let s = darl_gradient(
-            &g,
-            &[DarlRef {
-                grad: &gk,
-                d_m: 0.0,
-                d_c: Some(1.0),
-            }],
-        )
-        .unwrap();
+        let s = solve_one(&g, &gk, 0.0, Some(1.0)).unwrap();
         assert_eq!(s.outcome, DarlOutcome::NormDropped);
         assert!(dot(&s.grad, &gk) >= -1e-6);
         let gem = gem_project(&g, &[&gk], 0.0, 0.0).unwrap();
@@ -427,15 +413,7 @@ mod tests {
     fn zero_gradient_falls_back_to_g() {
         let g = [0.0f32, 0.0];
         let gk = [1.0f32, 0.0];
-        let s = darl_gradient(
-            &g,
-            &[DarlRef {
-                grad: &gk,
-                d_m: 0.0,
-                d_c: Some(1.5),
-            }],
-        )
-        .unwrap();
+        let s = solve_one(&g, &gk, 0.0, Some(1.5)).unwrap();
         assert_eq!(s.outcome, DarlOutcome::FallbackToG);
         assert_eq!(s.grad, g.to_vec());
     }
@@ -444,26 +422,10 @@ mod tests {
     fn bad_inputs_are_errors_naming_the_field() {
         let g = [1.0f32, 0.0];
         let gk = [1.0f32, 0.0];
-        let e = darl_gradient(
-            &g,
-            &[DarlRef {
-                grad: &gk,
-                d_m: 0.5,
-                d_c: None,
-            }],
-        )
-        .unwrap_err();
+        let e = solve_one(&g, &gk, 0.5, None).unwrap_err();
         assert!(e.to_string().contains("d_m[0]"), "{e}");
         let short = [1.0f32];
-        let e = darl_gradient(
-            &g,
-            &[DarlRef {
-                grad: &short,
-                d_m: 0.0,
-                d_c: None,
-            }],
-        )
-        .unwrap_err();
+        let e = solve_one(&g, &short, 0.0, None).unwrap_err();
         assert!(e.to_string().contains("g_0"), "{e}");
     }
 

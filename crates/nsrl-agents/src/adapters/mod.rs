@@ -9,6 +9,9 @@
 //!   clarabel, with the infeasible fallbacks SPEC.md asks for.
 //! * [`gem`]: GEM's projection (dual QP with margin).
 //! * [`ewc`]: elastic weight consolidation with a diagonal Fisher.
+//! * [`quadratic`]: a weighted quadratic penalty `(λ/2) Σ w (θ − a)²` as a
+//!   loss term — an [`crate::hook::UpdateHook`] using `extra_loss` (L2
+//!   anchor, or EWC as a loss), the one adapter tied to the hook API.
 //! * restart (a fresh network at each change) needs no code here: it is
 //!   `Ppo::reinit`, which derives each new initialisation from the run seed.
 //! * [`gram`]: the small dense algebra the solvers share.
@@ -27,6 +30,7 @@ pub mod darl;
 pub mod ewc;
 pub mod gem;
 pub mod gram;
+pub mod quadratic;
 
 /// Errors from adapters: malformed inputs (never an infeasible problem,
 /// which is an outcome).

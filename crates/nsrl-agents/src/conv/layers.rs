@@ -97,6 +97,47 @@ fn candle_bias(y: Tensor, bias: Option<&Tensor>) -> Result<Tensor> {
     }
 }
 
+/// What both layer types share, given their name, config type and weight
+/// layout: `from_parts`, `with_impl`, the `weight` / `bias` accessors, and
+/// [`Module::forward`] as `forward_act` with no activation.
+macro_rules! layer_common {
+    ($layer:ident, $cfg:ty, $weight_shape:literal) => {
+        impl $layer {
+            #[doc = concat!("Wraps existing tensors (weight `", $weight_shape, "`, bias `(out)`).")]
+            pub fn from_parts(weight: Tensor, bias: Option<Tensor>, cfg: $cfg) -> Self {
+                Self {
+                    weight,
+                    bias,
+                    cfg,
+                    imp: ConvImpl::Auto,
+                }
+            }
+
+            /// The same layer running on the given implementation.
+            pub fn with_impl(mut self, imp: ConvImpl) -> Self {
+                self.imp = imp;
+                self
+            }
+
+            #[doc = concat!("The weight tensor `", $weight_shape, "`.")]
+            pub fn weight(&self) -> &Tensor {
+                &self.weight
+            }
+
+            /// The bias tensor `(out)`, if any.
+            pub fn bias(&self) -> Option<&Tensor> {
+                self.bias.as_ref()
+            }
+        }
+
+        impl Module for $layer {
+            fn forward(&self, x: &Tensor) -> Result<Tensor> {
+                self.forward_act(x, Activation::Identity)
+            }
+        }
+    };
+}
+
 /// A 2-D convolution layer: weight `(out, in, k, k)`, optional bias `(out)`.
 #[derive(Clone, Debug)]
 pub struct Conv2d {
@@ -129,34 +170,6 @@ impl Conv2d {
         Ok(Self::from_parts(weight, bias, cfg))
     }
 
-    /// Wraps existing tensors (weight `(out, in, kh, kw)`, bias `(out)`).
-    pub fn from_parts(weight: Tensor, bias: Option<Tensor>, cfg: Conv2dConfig) -> Self {
-        Self {
-            weight,
-            bias,
-            cfg,
-            imp: ConvImpl::Auto,
-        }
-    }
-
-    /// The same layer running on the given implementation.
-    pub fn with_impl(mut self, imp: ConvImpl) -> Self {
-        self.imp = imp;
-        self
-    }
-
-    /// The weight tensor `(out, in, kh, kw)`.
-    pub fn weight(&self) -> &Tensor {
-        &self.weight
-    }
-
-    /// The bias tensor `(out)`, if any.
-    pub fn bias(&self) -> Option<&Tensor> {
-        self.bias.as_ref()
-    }
-}
-
-impl Conv2d {
     /// `act(conv(x) + bias)`, fused into one op on CPU.
     pub fn forward_act(&self, x: &Tensor, act: Activation) -> Result<Tensor> {
         let Conv2dConfig {
@@ -171,12 +184,6 @@ impl Conv2d {
                 super::activate(candle_bias(y, self.bias.as_ref())?, act)
             }
         }
-    }
-}
-
-impl Module for Conv2d {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.forward_act(x, Activation::Identity)
     }
 }
 
@@ -218,34 +225,6 @@ impl ConvTranspose2d {
         Ok(Self::from_parts(weight, bias, cfg))
     }
 
-    /// Wraps existing tensors (weight `(in, out, kh, kw)`, bias `(out)`).
-    pub fn from_parts(weight: Tensor, bias: Option<Tensor>, cfg: ConvTranspose2dConfig) -> Self {
-        Self {
-            weight,
-            bias,
-            cfg,
-            imp: ConvImpl::Auto,
-        }
-    }
-
-    /// The same layer running on the given implementation.
-    pub fn with_impl(mut self, imp: ConvImpl) -> Self {
-        self.imp = imp;
-        self
-    }
-
-    /// The weight tensor `(in, out, kh, kw)`.
-    pub fn weight(&self) -> &Tensor {
-        &self.weight
-    }
-
-    /// The bias tensor `(out)`, if any.
-    pub fn bias(&self) -> Option<&Tensor> {
-        self.bias.as_ref()
-    }
-}
-
-impl ConvTranspose2d {
     /// `act(conv_transpose(x) + bias)`, fused into one op on CPU.
     pub fn forward_act(&self, x: &Tensor, act: Activation) -> Result<Tensor> {
         let ConvTranspose2dConfig {
@@ -267,8 +246,5 @@ impl ConvTranspose2d {
     }
 }
 
-impl Module for ConvTranspose2d {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.forward_act(x, Activation::Identity)
-    }
-}
+layer_common!(Conv2d, Conv2dConfig, "(out, in, kh, kw)");
+layer_common!(ConvTranspose2d, ConvTranspose2dConfig, "(in, out, kh, kw)");

@@ -105,12 +105,7 @@ pub fn conv2d_act(
 ) -> Result<Tensor> {
     let (_, c, h, wd) = x.dims4()?;
     let (o, c2, kh, kw) = w.dims4()?;
-    if c != c2 {
-        bail!("conv2d: input has {c} channels but the weight expects {c2}");
-    }
-    if stride == 0 {
-        bail!("conv2d: stride must be at least 1, got 0");
-    }
+    check_channels_and_stride("conv2d", c, c2, stride)?;
     let (Some(oh), Some(ow)) = (
         conv_out(h, kh, stride, padding),
         conv_out(wd, kw, stride, padding),
@@ -181,12 +176,7 @@ pub fn conv_transpose2d_act(
 ) -> Result<Tensor> {
     let (_, c_in, h, wd) = x.dims4()?;
     let (c_in2, c_out, kh, kw) = w.dims4()?;
-    if c_in != c_in2 {
-        bail!("conv_transpose2d: input has {c_in} channels but the weight expects {c_in2}");
-    }
-    if stride == 0 {
-        bail!("conv_transpose2d: stride must be at least 1, got 0");
-    }
+    check_channels_and_stride("conv_transpose2d", c_in, c_in2, stride)?;
     if output_padding >= stride {
         bail!("conv_transpose2d: output_padding must be below the stride {stride}, got {output_padding}");
     }
@@ -220,6 +210,18 @@ pub fn conv_transpose2d_act(
         let y = x.conv_transpose2d(w, padding, output_padding, stride, 1)?;
         activate(add_bias(y, bias, c_out)?, act)
     }
+}
+
+/// Checks that the input's and the weight's channel counts agree and that the
+/// stride is at least 1 (`op` names the function in the error).
+fn check_channels_and_stride(op: &str, c: usize, c_weight: usize, stride: usize) -> Result<()> {
+    if c != c_weight {
+        bail!("{op}: input has {c} channels but the weight expects {c_weight}");
+    }
+    if stride == 0 {
+        bail!("{op}: stride must be at least 1, got 0");
+    }
+    Ok(())
 }
 
 /// Checks a bias has shape `(o)`.

@@ -1,7 +1,29 @@
-//! A toy environment with known rewards for the GAE and gradient tests.
+//! Shared test helpers: a learner on a registered env, and toy environments
+//! with known rewards for the GAE, gradient and pixel tests.
 #![allow(dead_code)]
 
-use nsrl_envs::{Action, Env, EnvError, Info, Space, Step};
+use nsrl_agents::rollout::Rollout;
+use nsrl_agents::{Ppo, PpoConfig};
+use nsrl_envs::{Action, Env, EnvError, Info, Space, Step, SyncVectorEnv, VectorEnv};
+
+/// A PPO learner for `cfg` on `cfg.n_envs` copies of the registered env
+/// `env`; the envs and the learner are both seeded with `seed`.
+pub fn ppo_on(env: &str, cfg: PpoConfig, seed: u64) -> (Ppo, SyncVectorEnv) {
+    let envs = SyncVectorEnv::make(env, cfg.n_envs, seed).unwrap();
+    let (o, a) = (
+        envs.single_observation_space().clone(),
+        envs.single_action_space().clone(),
+    );
+    (Ppo::new(cfg, &o, &a, seed).unwrap(), envs)
+}
+
+/// A fresh CartPole learner (seed 3, one thread) and its first rollout.
+pub fn cartpole_rollout(cfg: PpoConfig) -> (Ppo, Rollout) {
+    nsrl_agents::single_threaded();
+    let (mut ppo, mut envs) = ppo_on("cartpole", cfg, 3);
+    let r = ppo.collect(&mut envs).unwrap();
+    (ppo, r)
+}
 
 /// Observation `[t / 10]`, reward `t + 1` at step `t` of an episode; the
 /// episode ends after `len` steps, by termination or by truncation.
