@@ -1,7 +1,7 @@
 //! Experiment reports: PNG plots drawn with plotters and a markdown page.
 //!
 //! [`write_report`] takes everything already computed (per-seed returns and
-//! detections, scores, the thesis's numbers) in a [`ReportInput`] and writes,
+//! detections, scores, the thesis's numbers) in a [`Summary`] and writes,
 //! into one folder:
 //!
 //! * `rewards.png`: per method, the mean episode return over seeds (smoothed
@@ -22,8 +22,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::summary::Summary;
 use plotters::prelude::*;
-use serde::{Deserialize, Serialize};
 
 /// Errors while writing a report.
 #[derive(Debug, thiserror::Error)]
@@ -49,77 +49,6 @@ pub enum ReportError {
     Input(String),
 }
 
-/// One method's results over seeds.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct MethodReport {
-    /// Method name (e.g. `darl`).
-    pub name: String,
-    /// Seeds, in the order of `returns` and `detections`.
-    pub seeds: Vec<u64>,
-    /// Per seed, the return of every episode.
-    pub returns: Vec<Vec<f64>>,
-    /// Per seed, the episodes at which a change was declared.
-    pub detections: Vec<Vec<u64>>,
-    /// Per seed F1 (NaN where undefined; e.g. `ppo` detects nothing).
-    pub f1_per_seed: Vec<f64>,
-    /// Mean F1 over seeds (NaN seeds skipped; NaN if all are).
-    pub f1_mean: f64,
-    /// Precision pooled over seeds.
-    pub precision: f64,
-    /// Recall pooled over seeds.
-    pub recall: f64,
-    /// Mean false alarms per run.
-    pub false_alarms_mean: f64,
-    /// Mean delay of the true positives, in episodes (NaN if none).
-    pub delay_mean: f64,
-    /// Mean cumulative reward over seeds.
-    pub cumulative_reward_mean: f64,
-    /// Half-width of its 95 % interval.
-    pub cumulative_reward_ci95: f64,
-    /// Mean (over seeds) of the mean return after the first true change.
-    pub mean_return_after_first_change: f64,
-    /// Whether the method ran in oracle mode (true change points given).
-    pub oracle: bool,
-    /// Mean env steps per second per run (learning included).
-    pub steps_per_s: f64,
-    /// The thesis's F1 for this method on this experiment, if it reports one.
-    pub thesis_f1: Option<f64>,
-    /// The thesis's detected points, if it reports them (e.g. `{508, 1021}`).
-    pub thesis_detected: Option<String>,
-}
-
-/// Everything a report shows.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ReportInput {
-    /// Experiment title (preset or file name).
-    pub title: String,
-    /// Environment id.
-    pub env: String,
-    /// Episodes per run.
-    pub episodes: u64,
-    /// True change points, in episodes.
-    pub change_points: Vec<u64>,
-    /// Matching tolerance in episodes.
-    pub tolerance: u64,
-    /// Per method.
-    pub methods: Vec<MethodReport>,
-    /// Wall time of the experiment, seconds.
-    pub wall_s: f64,
-    /// Free-form lines shown under the tables (budget, choices, caveats).
-    pub notes: Vec<String>,
-}
-
-/// Mean and 95 % half-width (Student-t, n − 1 degrees of freedom, from
-/// [`crate::reward::mean_ci`]) of a sample; the half-width is 0 for fewer
-/// than two values, and both are NaN for none.
-pub fn mean_ci95(xs: &[f64]) -> (f64, f64) {
-    let ci = crate::reward::mean_ci(xs, 0.95);
-    if ci.n < 2 {
-        return (ci.mean, if ci.n == 0 { f64::NAN } else { 0.0 });
-    }
-    (ci.mean, ci.upper - ci.mean)
-}
-
 /// Trailing moving average with window `w` (shorter at the start).
 fn smooth(xs: &[f64], w: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(xs.len());
@@ -136,7 +65,7 @@ fn smooth(xs: &[f64], w: usize) -> Vec<f64> {
 
 /// Writes `rewards.png`, `detections.png` and `report.md` into `dir` and
 /// returns the path of `report.md`.
-pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, ReportError> {
+pub fn write_report(dir: &Path, input: &Summary) -> Result<PathBuf, ReportError> {
     if input.methods.is_empty() {
         return Err(ReportError::Input("no methods to report".into()));
     }
@@ -189,13 +118,14 @@ fn band(returns: &[Vec<f64>], w: usize) -> Vec<(f64, f64, f64)> {
     (0..len)
         .map(|t| {
             let xs: Vec<f64> = smoothed.iter().map(|r| r[t]).collect();
-            let (m, h) = mean_ci95(&xs);
+            let ci = crate::reward::mean_ci(&xs, 0.95);
+            let (m, h) = (ci.mean, ci.half_width());
             (m, m - h, m + h)
         })
         .collect()
 }
 
-fn plot_rewards(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
+fn plot_rewards(path: &Path, input: &Summary) -> Result<(), ReportError> {
     let e = plot_err(path);
     let root = BitMapBackend::new(path, (1200, 650)).into_drawing_area();
     root.fill(&WHITE).map_err(&e)?;
@@ -226,7 +156,7 @@ fn plot_rewards(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
         .caption(
             format!(
                 "{}: episode return (mean of {} seeds, {}-episode moving average, 95% band)",
-                input.title,
+                input.name,
                 input
                     .methods
                     .iter()
@@ -272,9 +202,9 @@ fn plot_rewards(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
             .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.12).filled())))
             .map_err(&e)?;
         let label = if m.oracle {
-            format!("{} (oracle)", m.name)
+            format!("{} (oracle)", m.method)
         } else {
-            m.name.clone()
+            m.method.clone()
         };
         chart
             .draw_series(LineSeries::new(
@@ -319,7 +249,7 @@ fn dashed_vline<DB: DrawingBackend>(
     Ok(())
 }
 
-fn plot_detections(path: &Path, input: &ReportInput) -> Result<(), ReportError> {
+fn plot_detections(path: &Path, input: &Summary) -> Result<(), ReportError> {
     let e = plot_err(path);
     let lanes: usize = input
         .methods
@@ -335,7 +265,7 @@ fn plot_detections(path: &Path, input: &ReportInput) -> Result<(), ReportError> 
         .caption(
             format!(
                 "{}: detected changes per method and seed (shaded: true change + {}-episode tolerance)",
-                input.title, input.tolerance
+                input.name, input.tolerance
             ),
             ("sans-serif", 20),
         )
@@ -351,7 +281,10 @@ fn plot_detections(path: &Path, input: &ReportInput) -> Result<(), ReportError> 
         let n = m.detections.len().max(1);
         for s in 0..n {
             let seed = m.seeds.get(s).copied().unwrap_or(s as u64);
-            labels.push((ylanes - lane as f64 - 0.5, format!("{} s{}", m.name, seed)));
+            labels.push((
+                ylanes - lane as f64 - 0.5,
+                format!("{} s{}", m.method, seed),
+            ));
             lane += 1;
         }
     }
@@ -418,9 +351,9 @@ fn fmt_num(x: f64, digits: usize) -> String {
 }
 
 /// The markdown page (also used by the CLI to print the F1 table).
-pub fn markdown(input: &ReportInput) -> String {
+pub fn markdown(input: &Summary) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# {}\n", input.title);
+    let _ = writeln!(s, "# {}\n", input.name);
     let _ = writeln!(
         s,
         "Environment `{}`, {} episodes per run, true change points {:?}, detection tolerance {} episodes (a detection in [c, c + {}] of an unmatched true change c is a hit). Wall time {:.0} s.\n",
@@ -445,7 +378,7 @@ pub fn markdown(input: &ReportInput) -> String {
         let _ = writeln!(
             s,
             "| {} | {} | {} |",
-            m.name,
+            m.method,
             m.thesis_detected.clone().unwrap_or_else(|| "–".into()),
             per.join("; ")
         );
@@ -457,21 +390,21 @@ pub fn markdown(input: &ReportInput) -> String {
     let ppo = input
         .methods
         .iter()
-        .find(|m| m.name == "ppo")
-        .map(|m| m.cumulative_reward_mean);
+        .find(|m| m.method == "ppo")
+        .map(|m| m.cumulative_reward.mean);
     for m in &input.methods {
         let vs = match ppo {
-            Some(p) if p != 0.0 && m.name != "ppo" => {
-                format!("{:+.1} %", 100.0 * (m.cumulative_reward_mean - p) / p)
+            Some(p) if p != 0.0 && m.method != "ppo" => {
+                format!("{:+.1} %", 100.0 * (m.cumulative_reward.mean - p) / p)
             }
             _ => "–".into(),
         };
         let _ = writeln!(
             s,
             "| {} | {} ± {} | {} | {} | {} |",
-            m.name,
-            fmt_num(m.cumulative_reward_mean, 0),
-            fmt_num(m.cumulative_reward_ci95, 0),
+            m.method,
+            fmt_num(m.cumulative_reward.mean, 0),
+            fmt_num(m.cumulative_reward.half_width(), 0),
             vs,
             fmt_num(m.mean_return_after_first_change, 1),
             fmt_num(m.steps_per_s, 0)
@@ -488,28 +421,28 @@ pub fn markdown(input: &ReportInput) -> String {
 }
 
 /// The F1 table alone (markdown), ours beside the thesis's.
-pub fn f1_table(input: &ReportInput) -> String {
+pub fn f1_table(input: &Summary) -> String {
     let mut s = String::from(
         "| method | F1 (ours, mean) | F1 thesis | F1 per seed | precision | recall | false alarms / run | mean delay (episodes) |\n|---|---|---|---|---|---|---|---|\n",
     );
     for m in &input.methods {
-        let per: Vec<String> = m.f1_per_seed.iter().map(|x| fmt_num(*x, 2)).collect();
+        let per: Vec<String> = m.f1.per_seed.iter().map(|x| fmt_num(*x, 2)).collect();
         let name = if m.oracle {
-            format!("{} (oracle)", m.name)
+            format!("{} (oracle)", m.method)
         } else {
-            m.name.clone()
+            m.method.clone()
         };
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} | {} | {} |",
             name,
-            fmt_num(m.f1_mean, 2),
+            fmt_num(m.f1.mean, 2),
             m.thesis_f1.map_or("–".into(), |x| fmt_num(x, 2)),
             per.join(", "),
             fmt_num(m.precision, 2),
             fmt_num(m.recall, 2),
-            fmt_num(m.false_alarms_mean, 1),
-            fmt_num(m.delay_mean, 1)
+            fmt_num(m.false_alarms, 1),
+            fmt_num(m.mean_delay, 1)
         );
     }
     s
@@ -518,23 +451,14 @@ pub fn f1_table(input: &ReportInput) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ci95_matches_scipy() {
-        // scipy.stats.t.ppf(0.975, 4) = 2.7764451051977987; sample
-        // [1, 2, 3, 4, 5]: sd 1.5811, half-width 2.776 · 1.5811 / √5 = 1.9632.
-        let (m, h) = mean_ci95(&[1.0, 2.0, 3.0, 4.0, 5.0]);
-        assert!((m - 3.0).abs() < 1e-12);
-        assert!((h - 1.963_243_6).abs() < 1e-6, "{h}");
-        assert_eq!(mean_ci95(&[2.0]), (2.0, 0.0));
-    }
+    use crate::summary::{F1Summary, MethodSummary};
 
     #[test]
     fn smoothing_is_a_trailing_mean() {
         assert_eq!(smooth(&[2.0, 4.0, 6.0, 8.0], 2), vec![2.0, 3.0, 5.0, 7.0]);
     }
 
-    fn sample() -> ReportInput {
+    fn sample() -> Summary {
         let returns: Vec<Vec<f64>> = (0..3)
             .map(|s| {
                 (0..300)
@@ -542,27 +466,28 @@ mod tests {
                     .collect()
             })
             .collect();
-        let m = |name: &str, f1: f64| MethodReport {
-            name: name.into(),
+        let m = |name: &str, f1: f64| MethodSummary {
+            method: name.into(),
+            oracle: false,
             seeds: vec![0, 1, 2],
-            returns: returns.clone(),
-            detections: vec![vec![151], vec![152, 200], vec![]],
-            f1_per_seed: vec![1.0, 0.67, f64::NAN],
-            f1_mean: f1,
+            f1: F1Summary {
+                mean: f1,
+                per_seed: vec![1.0, 0.67, f64::NAN],
+            },
             precision: 0.67,
             recall: 0.67,
-            false_alarms_mean: 0.33,
-            delay_mean: 1.5,
-            cumulative_reward_mean: 20000.0,
-            cumulative_reward_ci95: 10.0,
+            false_alarms: 0.33,
+            mean_delay: 1.5,
+            detections: vec![vec![151], vec![152, 200], vec![]],
+            cumulative_reward: crate::reward::mean_ci(&[19990.0, 20000.0, 20010.0], 0.95),
             mean_return_after_first_change: 40.0,
-            oracle: false,
             steps_per_s: 1000.0,
+            returns: returns.clone(),
             thesis_f1: Some(1.0),
             thesis_detected: Some("{508, 1021}".into()),
         };
-        ReportInput {
-            title: "test".into(),
+        Summary {
+            name: "test".into(),
             env: "cartpole-ns".into(),
             episodes: 300,
             change_points: vec![150],

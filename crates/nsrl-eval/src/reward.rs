@@ -14,11 +14,11 @@
 //! assert_eq!(episodes_to_recover(&r, 3, 0.9, 3, 1), Some(3));
 //! ```
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// A mean with a t-interval.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanCi {
     /// Number of values.
     pub n: usize,
@@ -30,6 +30,18 @@ pub struct MeanCi {
     pub lower: f64,
     /// Upper bound of the interval (NaN when n < 2).
     pub upper: f64,
+}
+
+impl MeanCi {
+    /// The interval's half-width (`upper − mean`): 0 for a single value,
+    /// NaN for none.
+    pub fn half_width(&self) -> f64 {
+        match self.n {
+            0 => f64::NAN,
+            1 => 0.0,
+            _ => self.upper - self.mean,
+        }
+    }
 }
 
 /// Mean and two-sided `level` t-interval (mean ± t_{(1+level)/2, n−1} · sd/√n).
@@ -129,6 +141,17 @@ pub fn episodes_to_recover(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn half_width_matches_scipy() {
+        // scipy.stats.t.ppf(0.975, 4) = 2.7764451051977987; sample
+        // [1, 2, 3, 4, 5]: sd 1.5811, half-width 2.776 · 1.5811 / √5 = 1.9632.
+        let ci = mean_ci(&[1.0, 2.0, 3.0, 4.0, 5.0], 0.95);
+        assert!((ci.mean - 3.0).abs() < 1e-12);
+        assert!((ci.half_width() - 1.963_243_6).abs() < 1e-6, "{ci:?}");
+        assert_eq!(mean_ci(&[2.0], 0.95).half_width(), 0.0);
+        assert!(mean_ci(&[], 0.95).half_width().is_nan());
+    }
 
     #[test]
     fn cumulative_and_after() {

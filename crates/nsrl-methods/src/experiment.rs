@@ -1,133 +1,60 @@
-//! Experiments: the TOML schema ([`config`]), the built-in presets
-//! ([`presets`]), the methods ([`methods`]: learner + detector + adapter),
-//! the runner ([`runner`]: methods × seeds on all cores, run folders,
-//! resume) and scoring with the report ([`summary`]).
+//! Experiments: methods × seeds of an [`ExperimentConfig`] run into one
+//! folder, then scored into `summary.json` and a report.
 //!
 //! An experiment folder holds `experiment.toml` (the resolved experiment,
 //! used by `--resume` and `nsrl report`), one folder per run (see
-//! [`runner`]), `summary.json`, `report.md`, `rewards.png` and
-//! `detections.png`.
-//!
-//! ```no_run
-//! use nsrl::experiment::{presets, run_experiment};
-//! let mut cfg = presets::preset("chapter3-cartpole").unwrap().experiments.remove(0);
-//! cfg.seeds = 1;
-//! cfg.episodes = 100;
-//! let s = run_experiment(&cfg, std::path::Path::new("runs/demo"), 2, false).unwrap();
-//! println!("{}", s.methods[0].f1.mean);
-//! ```
+//! [`crate::run`]), `summary.json` ([`nsrl_eval::summary::Summary`]),
+//! `report.md`, `rewards.png` and `detections.png`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub mod config;
-pub mod episodes;
-pub mod methods;
-pub mod presets;
-pub mod runner;
-#[cfg(test)]
-mod study;
-pub mod summary;
+use nsrl_eval::summary::{summarize_method, RunOutcome, Summary};
 
-pub use config::ExperimentConfig;
-pub use summary::Summary;
-
-/// Errors of experiments; each names its cause (and the allowed values).
-#[derive(Debug, thiserror::Error)]
-pub enum ExperimentError {
-    /// A config field out of range.
-    #[error("experiment field '{field}' = {value} is invalid; allowed: {allowed}")]
-    Config {
-        /// Dotted field name.
-        field: String,
-        /// Value given.
-        value: String,
-        /// Allowed values.
-        allowed: String,
-    },
-    /// A TOML parse error (unknown or misspelt fields included).
-    #[error("experiment file: {0}")]
-    Parse(String),
-    /// An unknown method name.
-    #[error("unknown method '{name}'; known methods: {known}")]
-    UnknownMethod {
-        /// Name given.
-        name: String,
-        /// Known names.
-        known: String,
-    },
-    /// An unknown preset.
-    #[error("unknown preset '{name}'; known presets: {known}")]
-    UnknownPreset {
-        /// Name given.
-        name: String,
-        /// Known names.
-        known: String,
-    },
-    /// Another invalid setting (from a component's own check).
-    #[error("{0}")]
-    Invalid(String),
-    /// A file-system error.
-    #[error("{path}: {message}")]
-    Io {
-        /// Path involved.
-        path: String,
-        /// Cause.
-        message: String,
-    },
-    /// A run folder that cannot be resumed.
-    #[error("resume: {0}")]
-    Resume(String),
-    /// A run failed.
-    #[error("run {run} failed: {message}")]
-    Run {
-        /// Which run.
-        run: String,
-        /// Why.
-        message: String,
-    },
-}
+use crate::config::ExperimentConfig;
+use crate::error::{ExperimentError, Result};
+use crate::registry::{MethodSpec, Registry};
+use crate::run::folder::{read_run, write_atomic, RunResult};
+use crate::run::{self, Progress};
 
 /// Runs (or resumes) one experiment into `out` and writes its summary and
 /// report. Finished runs already in `out` are kept.
 pub fn run_experiment(
+    reg: &Registry,
     cfg: &ExperimentConfig,
     out: &Path,
     jobs: usize,
-    show_progress: bool,
-) -> Result<Summary, ExperimentError> {
-    cfg.check()?;
+    progress: &dyn Progress,
+) -> Result<Summary> {
+    reg.check(cfg)?;
     let t0 = Instant::now();
-    std::fs::create_dir_all(out).map_err(|e| ExperimentError::Io {
-        path: out.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let text = toml::to_string(cfg).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
-    runner::write_atomic(&out.join("experiment.toml"), &text)?;
-    let cps = runner::change_points(cfg)?;
-    let results = runner::run_all(cfg, out, jobs, show_progress)?;
-    let wall_s = t0.elapsed().as_secs_f64();
-    let s = summary::summarize(cfg, &results, &cps, wall_s, notes(cfg));
-    summary::write_summary(out, &s)?;
+    std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
+    write_atomic(&out.join("experiment.toml"), cfg.to_toml()?.as_bytes())?;
+    let cps = run::change_points(cfg)?;
+    let results = run::run_all(reg, cfg, out, jobs, progress)?;
+    let s = summarize(reg, cfg, &results, &cps, t0.elapsed().as_secs_f64());
+    write_summary(out, &s)?;
     Ok(s)
 }
 
-/// Rebuilds the summary and report of an experiment folder from its runs.
-pub fn rebuild_report(dir: &Path) -> Result<Summary, ExperimentError> {
+/// Rebuilds the summary and report of an experiment folder from its
+/// finished runs.
+pub fn rebuild_report(reg: &Registry, dir: &Path) -> Result<Summary> {
     let p = dir.join("experiment.toml");
     let text = std::fs::read_to_string(&p).map_err(|e| ExperimentError::Io {
         path: p.display().to_string(),
         message: format!("{e} (is this an experiment folder made by `nsrl run`?)"),
     })?;
     let cfg = ExperimentConfig::from_toml(&text)?;
-    let cps = runner::change_points(&cfg)?;
+    reg.check(&cfg)?;
+    let cps = run::change_points(&cfg)?;
     let mut results = Vec::new();
-    for spec in cfg.method_specs()? {
+    for spec in reg.specs(&cfg)? {
         let mut runs = Vec::new();
         for seed in cfg.seed_list() {
-            let d = dir.join(runner::run_dir_name(&cfg.env, &spec.label(), seed));
+            let d = dir.join(run::run_dir_name(&cfg.env, &spec.label(), seed));
             if d.join("run.json").exists() {
-                runs.push(runner::read_run(&d)?);
+                runs.push(read_run(&d)?);
             }
         }
         results.push((spec, runs));
@@ -137,15 +64,60 @@ pub fn rebuild_report(dir: &Path) -> Result<Summary, ExperimentError> {
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|v| v.get("wall_s").and_then(|w| w.as_f64()))
         .unwrap_or(f64::NAN);
-    let s = summary::summarize(&cfg, &results, &cps, wall_s, notes(&cfg));
-    summary::write_summary(dir, &s)?;
+    let s = summarize(reg, &cfg, &results, &cps, wall_s);
+    write_summary(dir, &s)?;
     Ok(s)
 }
 
-fn notes(cfg: &ExperimentConfig) -> Vec<String> {
+/// Scores every method's runs and builds the summary.
+pub fn summarize(
+    reg: &Registry,
+    cfg: &ExperimentConfig,
+    results: &[(MethodSpec<'_>, Vec<RunResult>)],
+    change_points: &[u64],
+    wall_s: f64,
+) -> Summary {
+    let methods = results
+        .iter()
+        .map(|(spec, runs)| {
+            let label = spec.label();
+            let outcomes: Vec<RunOutcome> = runs
+                .iter()
+                .map(|r| RunOutcome {
+                    seed: r.record.seed,
+                    returns: r.returns.clone(),
+                    detections: r.detections.clone(),
+                    steps_per_s: r.record.steps_per_s,
+                })
+                .collect();
+            let t = spec.def.thesis(cfg, &label);
+            summarize_method(
+                &label,
+                spec.oracle,
+                &outcomes,
+                change_points,
+                cfg.tolerance,
+                (t.f1, t.detected),
+            )
+        })
+        .collect();
+    Summary {
+        name: cfg.name.clone(),
+        env: cfg.env.clone(),
+        episodes: cfg.episodes,
+        change_points: change_points.to_vec(),
+        tolerance: cfg.tolerance,
+        wall_s,
+        methods,
+        notes: notes(reg, cfg),
+    }
+}
+
+/// The report's notes: the budget, the learner, each method's own.
+fn notes(reg: &Registry, cfg: &ExperimentConfig) -> Vec<String> {
     let mut n = vec![format!(
-        "Budget: {} episodes per run, {} seed(s) (thesis: 1500 episodes, 10 seeds); PPO preset `{}`; DARL window S = {} updates.",
-        cfg.episodes, cfg.seeds, cfg.ppo.preset, cfg.darl.policy_window
+        "Budget: {} episodes per run, {} seed(s) (thesis: 1500 episodes, 10 seeds); PPO preset `{}`.",
+        cfg.episodes, cfg.seeds, cfg.ppo.preset
     )];
     if cfg.velocity_noise > 0.0 {
         n.push(format!(
@@ -153,48 +125,19 @@ fn notes(cfg: &ExperimentConfig) -> Vec<String> {
             cfg.velocity_noise
         ));
     }
+    n.extend(reg.notes(cfg));
     n.push("Detections are in episodes finished when the change was declared (decisions are made once per update).".into());
     n.push("`gem` runs with the true change points, as the thesis runs it; `-oracle` methods bypass their detector.".into());
     n
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Runs a preset without the binary (a tool, not a test):
-    /// `PROBE_PRESET=chapter3-cartpole PROBE_SEEDS=5 PROBE_OUT=runs/x cargo test -p nsrl --lib -- --ignored probe --nocapture`.
-    #[test]
-    #[ignore]
-    fn probe() {
-        nsrl_agents::single_threaded();
-        let var = |k: &str| std::env::var(k).ok();
-        let preset = var("PROBE_PRESET").unwrap_or("chapter3-cartpole".into());
-        let out = std::path::PathBuf::from(var("PROBE_OUT").unwrap_or("/tmp/nsrl-probe".into()));
-        for mut cfg in presets::preset(&preset).unwrap().experiments {
-            if let Some(s) = var("PROBE_SEEDS") {
-                cfg.seeds = s.parse().unwrap();
-            }
-            if let Some(e) = var("PROBE_EPISODES") {
-                cfg.episodes = e.parse().unwrap();
-            }
-            if let Some(m) = var("PROBE_METHODS") {
-                cfg.methods = m.split(',').map(String::from).collect();
-            }
-            let dir = out.join(&cfg.name);
-            let s = run_experiment(&cfg, &dir, 2, false).unwrap();
-            for m in &s.methods {
-                println!(
-                    "{} {} f1 {:?} det {:?} steps/s {:.0} cum {:.0}",
-                    s.name,
-                    m.method,
-                    m.f1.per_seed,
-                    m.detections,
-                    m.steps_per_s,
-                    m.cumulative_reward.mean
-                );
-            }
-            println!("{} wall {:.1}", s.name, s.wall_s);
-        }
-    }
+/// Writes `summary.json` (atomically) and the report into `dir`; returns the
+/// report's path.
+pub fn write_summary(dir: &Path, s: &Summary) -> Result<PathBuf> {
+    // serde_json writes NaN as null.
+    let text =
+        serde_json::to_string_pretty(s).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+    write_atomic(&dir.join("summary.json"), text.as_bytes())?;
+    nsrl_eval::report::write_report(dir, s)
+        .map_err(|e| ExperimentError::Invalid(format!("report: {e}")))
 }

@@ -1,19 +1,20 @@
-//! A whole training run with its run folder: the engine of `nsrl train`.
+//! A whole training run of one learner with its run folder: the engine of
+//! `nsrl train`.
 //!
-//! A run folder holds:
+//! The folder has the format of [`crate::run::folder`], as `nsrl run`'s
+//! runs do:
 //!
 //! * `config.toml` — the resolved [`TrainSpec`] (every field);
-//! * `episodes.csv` — `episode,env_step,return,length,stage`, one row per
-//!   finished episode (episode from 0; `env_step` = total env steps when it
-//!   finished), appended (and flushed) after every rollout — a budget in
+//! * `episodes.csv` and `updates.csv` — one row per finished episode and
+//!   per update, appended (and flushed) after every update; a budget in
 //!   episodes is checked per rollout, so the last rollout may add a few
 //!   episodes beyond it;
-//! * `checkpoint/state.safetensors` — the learner ([`crate::checkpoint`])
-//!   plus the run's action log, written every `checkpoint_every` updates and
-//!   at the end;
-//! * `summary.json` — written atomically when the run ends:
-//!   `env_steps, episodes, updates, wall_s, steps_per_s, mean_return_last_20`
-//!   and the last update's statistics.
+//! * `detections.csv` — empty (a plain learner declares no change);
+//! * `checkpoint/state.safetensors` — the learner
+//!   ([`nsrl_agents::checkpoint`]) plus the run's action log, written every
+//!   `checkpoint_every` updates and at the end;
+//! * `run.json` — written atomically when the run ends, with
+//!   `mean_return_last_20` and the last update's statistics in `extra`.
 //!
 //! **Resuming.** Environments cannot be serialised through the [`Env`]
 //! trait, so the checkpoint stores every action the learner sent. Resuming
@@ -21,23 +22,25 @@
 //! seed and replays the actions (cheap next to learning: native CartPole
 //! steps in well under a microsecond), checks that the observations reached
 //! equal the saved ones bit for bit (an error otherwise: a non-deterministic
-//! environment), truncates `episodes.csv` to the checkpoint's episode count
-//! and continues. A resumed run writes the same `episodes.csv` as an
-//! uninterrupted one.
+//! environment), truncates `episodes.csv` and `updates.csv` to the
+//! checkpoint's counts and continues. A resumed run writes the same logs as
+//! an uninterrupted one.
 //!
 //! [`Env`]: nsrl_envs::Env
 
 use std::collections::VecDeque;
-use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use nsrl_agents::hook::NoHook;
+use nsrl_agents::ppo::{LrHorizon, Ppo, PpoConfig, UpdateStats, PRESETS};
+use nsrl_agents::AgentError;
 use nsrl_envs::{SyncVectorEnv, VectorEnv};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{AgentError, Result};
-use crate::hook::NoHook;
-use crate::ppo::{LrHorizon, Ppo, PpoConfig, UpdateStats, PRESETS};
+use crate::error::{ExperimentError, Result};
+use crate::gradient::METRICS;
+use crate::run::folder::{write_atomic, EpisodeRow, RunLogs, RunRecord};
 
 /// The learners `nsrl train --algo` accepts.
 pub const ALGOS: [&str; 1] = ["ppo"];
@@ -98,13 +101,13 @@ impl TrainSpec {
             (Some(p), _) => p.to_string(),
             (None, Some(toml::Value::String(p))) => p.clone(),
             (None, Some(other)) => {
-                return Err(AgentError::config("preset", other, &PRESETS.join(", ")))
+                return Err(AgentError::config("preset", other, &PRESETS.join(", ")).into())
             }
             (None, None) => "sb3".to_string(),
         };
         let base = TrainSpec::new("cartpole", &preset)?;
         let mut merged =
-            toml::Table::try_from(&base).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
+            toml::Table::try_from(&base).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
         merge(&mut merged, table);
         merged.insert("preset".into(), toml::Value::String(preset));
         let mut spec: TrainSpec = toml::Value::Table(merged)
@@ -118,29 +121,32 @@ impl TrainSpec {
     /// Checks every field (the error names it and its allowed values).
     pub fn check(&self) -> Result<()> {
         if !ALGOS.contains(&self.algo.as_str()) {
-            return Err(AgentError::config("algo", &self.algo, &ALGOS.join(", ")));
+            return Err(AgentError::config("algo", &self.algo, &ALGOS.join(", ")).into());
         }
         if !PRESETS.contains(&self.preset.as_str()) {
             return Err(AgentError::UnknownPreset {
                 name: self.preset.clone(),
                 allowed: PRESETS.join(", "),
-            });
+            }
+            .into());
         }
         if (self.steps == 0) == (self.episodes == 0) {
             return Err(AgentError::config(
                 "steps/episodes",
                 format!("steps = {}, episodes = {}", self.steps, self.episodes),
                 "exactly one of them > 0",
-            ));
+            )
+            .into());
         }
         if !(1..=1_000_000).contains(&self.checkpoint_every) {
             return Err(AgentError::config(
                 "checkpoint_every",
                 self.checkpoint_every,
                 "1..=1000000",
-            ));
+            )
+            .into());
         }
-        self.ppo.check()
+        Ok(self.ppo.check()?)
     }
 
     /// The spec as TOML text (what `config.toml` holds).
@@ -160,31 +166,6 @@ fn merge(dst: &mut toml::Table, src: toml::Table) {
     }
 }
 
-/// The end-of-run summary (`summary.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    /// Environment id.
-    pub env: String,
-    /// Learner.
-    pub algo: String,
-    /// Seed.
-    pub seed: u64,
-    /// Env steps taken.
-    pub env_steps: u64,
-    /// Episodes finished.
-    pub episodes: u64,
-    /// Updates done.
-    pub updates: u64,
-    /// Wall-clock seconds of training (all sessions of a resumed run).
-    pub wall_s: f64,
-    /// `env_steps / wall_s`.
-    pub steps_per_s: f64,
-    /// Mean return of the last 20 finished episodes (NaN → null if none).
-    pub mean_return_last_20: Option<f64>,
-    /// The last update's statistics (without per-layer deltas).
-    pub last_update: Option<UpdateStats>,
-}
-
 /// A training run bound to its folder.
 pub struct Trainer {
     spec: TrainSpec,
@@ -192,14 +173,12 @@ pub struct Trainer {
     ppo: Ppo,
     envs: Box<dyn VectorEnv>,
     actions: Vec<f32>,
-    csv: std::io::BufWriter<std::fs::File>,
+    logs: RunLogs,
     recent: VecDeque<f64>,
     wall_before: f64,
     started: Instant,
     last: Option<UpdateStats>,
 }
-
-const CSV_HEADER: &str = "episode,env_step,return,length,stage";
 
 impl Trainer {
     /// Starts a new run in `dir` (created if missing; it must not already
@@ -211,21 +190,23 @@ impl Trainer {
                 "out",
                 dir.display(),
                 "a folder that holds no run yet (use --resume to continue one)",
-            ));
+            )
+            .into());
         }
         let (ppo, envs) = build(&spec)?;
-        std::fs::create_dir_all(dir.join("checkpoint")).map_err(|e| AgentError::io(dir, e))?;
+        std::fs::create_dir_all(dir.join("checkpoint")).map_err(|e| ExperimentError::io(dir, e))?;
         write_atomic(&dir.join("config.toml"), spec.to_toml().as_bytes())?;
-        let csv_path = dir.join("episodes.csv");
-        let mut f = std::fs::File::create(&csv_path).map_err(|e| AgentError::io(&csv_path, e))?;
-        writeln!(f, "{CSV_HEADER}").map_err(|e| AgentError::io(&csv_path, e))?;
+        for f in ["episodes.csv", "updates.csv", "detections.csv"] {
+            let _ = std::fs::remove_file(dir.join(f));
+        }
+        let logs = RunLogs::open(dir, &metric_names())?;
         Ok(Trainer {
             spec,
             dir: dir.to_path_buf(),
             ppo,
             envs,
             actions: Vec::new(),
-            csv: std::io::BufWriter::new(f),
+            logs,
             recent: VecDeque::new(),
             wall_before: 0.0,
             started: Instant::now(),
@@ -249,13 +230,15 @@ impl Trainer {
             return Err(AgentError::NotARun {
                 dir: dir.display().to_string(),
                 why: "checkpoint/state.safetensors is missing".into(),
-            });
+            }
+            .into());
         }
         let (ppo, extra, tensors) = Ppo::load(&ck)?;
         if ppo.config() != &spec.ppo {
             return Err(AgentError::Checkpoint(
                 "the checkpoint's config differs from config.toml".into(),
-            ));
+            )
+            .into());
         }
         let wall_before = extra.get("wall_s").and_then(|v| v.as_f64()).unwrap_or(0.0);
         let actions = tensors
@@ -265,46 +248,50 @@ impl Trainer {
             .unwrap_or_default();
         let (_, mut envs) = build(&spec)?;
         replay(&ppo, envs.as_mut(), &actions)?;
-        // Keep the header and the first `episodes` rows of episodes.csv.
-        let csv_path = dir.join("episodes.csv");
-        let file = std::fs::File::open(&csv_path).map_err(|e| AgentError::io(&csv_path, e))?;
-        let mut rows: Vec<String> = Vec::new();
-        for line in std::io::BufReader::new(file).lines() {
-            rows.push(line.map_err(|e| AgentError::io(&csv_path, e))?);
-        }
-        let keep = ppo.episodes() as usize + 1;
-        if rows.len() < keep || rows[0] != CSV_HEADER {
-            return Err(AgentError::Checkpoint(format!(
-                "{} holds {} episodes, the checkpoint {}",
-                csv_path.display(),
-                rows.len().saturating_sub(1),
-                ppo.episodes()
-            )));
-        }
-        rows.truncate(keep);
+        // Keep the rows the checkpoint covers: its episodes and updates.
+        let keep = [
+            ("episodes.csv", ppo.episodes() as usize),
+            ("updates.csv", ppo.updates() as usize),
+        ];
         let mut recent = VecDeque::new();
-        for r in &rows[1..] {
-            let ret: f64 = r
-                .split(',')
-                .nth(2)
-                .and_then(|s| s.parse().ok())
-                .ok_or_else(|| AgentError::Checkpoint(format!("bad row in episodes.csv: {r}")))?;
-            push_recent(&mut recent, ret);
+        for (name, n) in keep {
+            let path = dir.join(name);
+            let text = std::fs::read_to_string(&path).map_err(|e| ExperimentError::io(&path, e))?;
+            let rows: Vec<&str> = text.lines().collect();
+            if rows.len() < n + 1 {
+                return Err(AgentError::Checkpoint(format!(
+                    "{} holds {} rows, the checkpoint {n}",
+                    path.display(),
+                    rows.len().saturating_sub(1),
+                ))
+                .into());
+            }
+            if name == "episodes.csv" {
+                for r in &rows[1..=n] {
+                    let ret: f64 = r
+                        .split(',')
+                        .nth(4)
+                        .and_then(|s| s.parse().ok())
+                        .ok_or_else(|| {
+                            AgentError::Checkpoint(format!("bad row in episodes.csv: {r}"))
+                        })?;
+                    push_recent(&mut recent, ret);
+                }
+            }
+            let mut kept = rows[..=n].join("\n");
+            kept.push('\n');
+            write_atomic(&path, kept.as_bytes())?;
         }
-        let mut text = rows.join("\n");
-        text.push('\n');
-        write_atomic(&csv_path, text.as_bytes())?;
-        let f = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&csv_path)
-            .map_err(|e| AgentError::io(&csv_path, e))?;
+        // The kept rows are past: new rows are appended after them.
+        let mut logs = RunLogs::open(dir, &metric_names())?;
+        logs.skip_kept();
         Ok(Trainer {
             spec,
             dir: dir.to_path_buf(),
             ppo,
             envs,
             actions,
-            csv: std::io::BufWriter::new(f),
+            logs,
             recent,
             wall_before,
             started: Instant::now(),
@@ -360,34 +347,35 @@ impl Trainer {
         self.wall_before + self.started.elapsed().as_secs_f64()
     }
 
-    /// One update: collect, log finished episodes, update, and checkpoint
-    /// every `checkpoint_every` updates.
+    /// One update: collect, update, log the finished episodes and the
+    /// update, and checkpoint every `checkpoint_every` updates.
     pub fn step(&mut self) -> Result<&UpdateStats> {
         let rollout = self.ppo.collect(self.envs.as_mut())?;
         self.actions.extend_from_slice(&rollout.actions);
-        let csv_path = self.dir.join("episodes.csv");
+        let stats = self.ppo.update(&rollout, &mut NoHook)?;
+        let update = self.ppo.updates();
         let first = self.ppo.episodes() - rollout.episodes.len() as u64;
         for (k, ep) in rollout.episodes.iter().enumerate() {
-            writeln!(
-                self.csv,
-                "{},{},{},{},{}",
-                first + k as u64,
-                ep.env_step,
-                ep.ret,
-                ep.length,
-                ep.stage
-            )
-            .map_err(|e| AgentError::io(&csv_path, e))?;
+            let row = EpisodeRow {
+                episode: first + k as u64,
+                env_step: ep.env_step,
+                update,
+                stage: ep.stage,
+                ret: ep.ret,
+                length: ep.length,
+            };
+            self.logs.episodes.row(&row.line())?;
             push_recent(&mut self.recent, ep.ret);
         }
-        self.csv.flush().map_err(|e| AgentError::io(&csv_path, e))?;
-        let stats = self.ppo.update(&rollout, &mut NoHook)?;
+        let m = metrics(&stats);
+        let mut line = format!("{update},{},{}", self.ppo.env_steps(), self.ppo.episodes());
+        for v in m {
+            line.push_str(&format!(",{v}"));
+        }
+        self.logs.updates.row(&line)?;
+        self.logs.flush()?;
         self.last = Some(stats);
-        if self
-            .ppo
-            .updates()
-            .is_multiple_of(self.spec.checkpoint_every)
-        {
+        if update.is_multiple_of(self.spec.checkpoint_every) {
             self.checkpoint()?;
         }
         Ok(self.last.as_ref().expect("set above"))
@@ -395,8 +383,7 @@ impl Trainer {
 
     /// Writes the checkpoint now.
     pub fn checkpoint(&mut self) -> Result<()> {
-        let csv_path = self.dir.join("episodes.csv");
-        self.csv.flush().map_err(|e| AgentError::io(&csv_path, e))?;
+        self.logs.flush()?;
         let width = self.spec.ppo.n_envs * self.ppo.net().action_kind().stored_dim();
         let extra = serde_json::json!({ "wall_s": self.wall_s() });
         let t = (
@@ -404,38 +391,71 @@ impl Trainer {
             vec![self.actions.len() / width, width],
             self.actions.clone(),
         );
-        self.ppo.save(
+        Ok(self.ppo.save(
             &self.dir.join("checkpoint").join("state.safetensors"),
             &extra,
             &[t],
-        )
+        )?)
     }
 
-    /// Ends the run: final checkpoint and `summary.json`.
-    pub fn finish(mut self) -> Result<Summary> {
+    /// Ends the run: final checkpoint and `run.json`.
+    pub fn finish(mut self) -> Result<RunRecord> {
         self.checkpoint()?;
         let wall_s = self.wall_s();
         let mut last = self.last.take();
         if let Some(l) = last.as_mut() {
             l.layer_deltas.clear();
         }
-        let s = Summary {
-            env: self.spec.env.clone(),
-            algo: self.spec.algo.clone(),
+        let json = |v: serde_json::Result<serde_json::Value>| v.unwrap_or_default();
+        let mut extra = serde_json::Map::new();
+        extra.insert("env".into(), self.spec.env.clone().into());
+        extra.insert(
+            "mean_return_last_20".into(),
+            json(serde_json::to_value(self.mean_return_last_20())),
+        );
+        extra.insert("last_update".into(), json(serde_json::to_value(&last)));
+        let r = RunRecord {
+            method: self.spec.algo.clone(),
             seed: self.spec.seed,
-            env_steps: self.ppo.env_steps(),
             episodes: self.ppo.episodes(),
+            env_steps: self.ppo.env_steps(),
             updates: self.ppo.updates(),
             wall_s,
             steps_per_s: self.ppo.env_steps() as f64 / wall_s.max(1e-9),
-            mean_return_last_20: self.mean_return_last_20(),
-            last_update: last,
+            change_points: self.envs_change_points(),
+            counters: Default::default(),
+            extra,
         };
-        let json =
-            serde_json::to_string_pretty(&s).map_err(|e| AgentError::Checkpoint(e.to_string()))?;
-        write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
-        Ok(s)
+        let text = serde_json::to_string_pretty(&r)
+            .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+        write_atomic(&self.dir.join("run.json"), text.as_bytes())?;
+        Ok(r)
     }
+
+    fn envs_change_points(&self) -> Vec<u64> {
+        nsrl_envs::registry::make(&self.spec.env, 0)
+            .map(|e| e.change_points())
+            .unwrap_or_default()
+    }
+}
+
+/// The per-update metrics of `nsrl train` (the same as `nsrl run`'s).
+fn metric_names() -> Vec<String> {
+    METRICS.iter().map(|m| m.to_string()).collect()
+}
+
+fn metrics(s: &UpdateStats) -> [f64; 9] {
+    [
+        s.policy_loss,
+        s.value_loss,
+        s.entropy,
+        s.approx_kl,
+        s.clip_fraction,
+        s.explained_variance,
+        s.grad_norm,
+        s.learning_rate,
+        s.policy_change(),
+    ]
 }
 
 fn push_recent(q: &mut VecDeque<f64>, r: f64) {
@@ -497,14 +517,8 @@ fn replay(ppo: &Ppo, envs: &mut dyn VectorEnv, actions: &[f32]) -> Result<()> {
     {
         return Err(AgentError::Checkpoint(
             "replaying the logged actions did not reproduce the saved observations (is the environment deterministic?)".into(),
-        ));
+        )
+        .into());
     }
     Ok(())
-}
-
-/// Writes `bytes` to `path` through a temporary file and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| AgentError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))
 }

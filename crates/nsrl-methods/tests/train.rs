@@ -1,13 +1,14 @@
 //! Same seed, same numbers (issue 3): two runs write identical
-//! `episodes.csv`; a run checkpointed, dropped and resumed writes the same
-//! file as one that was not interrupted; bad specs are rejected by name.
+//! `episodes.csv` and `updates.csv`; a run checkpointed, dropped and
+//! resumed writes the same files as one that was not interrupted; bad specs
+//! are rejected by name.
 
 use std::path::{Path, PathBuf};
 
-use nsrl_agents::trainer::{TrainSpec, Trainer};
+use nsrl_methods::train::{TrainSpec, Trainer};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nsrl-agents-test-{}-{name}", std::process::id()));
+    let d = std::env::temp_dir().join(format!("nsrl-train-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
 }
@@ -26,7 +27,12 @@ fn run(dir: &Path, steps: u64) -> String {
         t.step().unwrap();
     }
     t.finish().unwrap();
-    std::fs::read_to_string(dir.join("episodes.csv")).unwrap()
+    logs(dir)
+}
+
+fn logs(dir: &Path) -> String {
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap();
+    format!("{}{}", read("episodes.csv"), read("updates.csv"))
 }
 
 #[test]
@@ -37,6 +43,7 @@ fn same_seed_same_episodes_and_resume_is_bit_identical() {
     let csv_a = run(&a, steps);
     let csv_b = run(&b, steps);
     assert!(csv_a.lines().count() > 20, "{csv_a}");
+    assert!(csv_a.starts_with(nsrl_methods::run::folder::EPISODES_HEADER));
     assert_eq!(csv_a, csv_b);
 
     // Interrupted: 5 updates (checkpoint at update 3), then the process "dies"
@@ -52,22 +59,14 @@ fn same_seed_same_episodes_and_resume_is_bit_identical() {
         t.step().unwrap();
     }
     let s = t.finish().unwrap();
-    assert_eq!(
-        std::fs::read_to_string(c.join("episodes.csv")).unwrap(),
-        csv_a
-    );
+    assert_eq!(logs(&c), csv_a);
     assert_eq!(s.env_steps, steps);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(c.join("summary.json")).unwrap()).unwrap();
-    for k in [
-        "env_steps",
-        "episodes",
-        "wall_s",
-        "steps_per_s",
-        "mean_return_last_20",
-    ] {
-        assert!(summary.get(k).is_some(), "summary.json lacks {k}");
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(c.join("run.json")).unwrap()).unwrap();
+    for k in ["env_steps", "episodes", "wall_s", "steps_per_s"] {
+        assert!(record.get(k).is_some(), "run.json lacks {k}");
     }
+    assert!(record["extra"].get("mean_return_last_20").is_some());
     // Resuming a finished run changes nothing.
     let t = Trainer::resume(&c).unwrap();
     assert!(t.done());

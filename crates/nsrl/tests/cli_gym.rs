@@ -140,7 +140,7 @@ episodes = 12
 seeds = 1
 methods = ["ppo", "darl"]
 
-[darl]
+[method.darl]
 policy_window = 10
 
 {schedule}"#
@@ -264,14 +264,13 @@ fn ppo_solves_gym_cartpole_through_the_bridge() {
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
-                .unwrap();
-        let mean = s["mean_return_last_20"].as_f64().unwrap();
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        let mean = s["extra"]["mean_return_last_20"].as_f64().unwrap();
         assert!(
             mean >= 475.0,
             "seed {seed}: mean return of the last 20 episodes {mean}"
         );
-        assert_eq!(s["env"], "gym:CartPole-v1");
+        assert_eq!(s["extra"]["env"], "gym:CartPole-v1");
         std::fs::remove_dir_all(&out).ok();
     }
 }

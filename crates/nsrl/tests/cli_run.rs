@@ -40,7 +40,7 @@ stages = [
   {{ gravity = 9.8, masspole = 0.1, force_mag = 30.0 }},
 ]
 
-[darl]
+[method.darl]
 policy_window = 10
 "#,
         ms.join(", ")
@@ -102,12 +102,18 @@ fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
             assert!(run.join(f).exists(), "{m}: {f} missing");
         }
         let eps = lines(&run.join("episodes.csv"));
-        assert_eq!(eps[0], "episode,return,length,stage,env_step,update");
+        assert_eq!(
+            eps[0],
+            "episode,env_step,update,stage,charts/episodic_return,charts/episodic_length"
+        );
         assert_eq!(eps.len(), 121, "{m}: one row per episode");
         // Ground truth: stage 1 from episode 40, stage 2 from 80.
         assert!(eps[41].split(',').nth(3) == Some("1") && eps[81].split(',').nth(3) == Some("2"));
         let det = lines(&run.join("detections.csv"));
-        assert_eq!(det[0], "update,episode,env_step,p_value,score,extent");
+        assert_eq!(
+            det[0],
+            "update,episode,env_step,detect/p_value,detect/score,detect/extent"
+        );
         if m.ends_with("-oracle") || m == "gem" {
             // Oracle: declared at the first update after which episode c began.
             let eps_at: Vec<u64> = det[1..]
@@ -125,8 +131,11 @@ fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
         }
         let rec: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
-        let a = &rec["adapter"];
-        let n = |k: &str| a[k].as_u64().unwrap();
+        let a = &rec["counters"];
+        // Plain PPO has no adapter, so no counters; every other method
+        // counts the changes it acted on.
+        assert_eq!(a.get("changes").is_some(), m != "ppo", "{m}: {a}");
+        let n = |k: &str| a.get(k).and_then(|v| v.as_u64()).unwrap_or(0);
         assert_eq!(
             n("changes") as usize,
             det.len() - 1,
@@ -169,7 +178,7 @@ fn every_method_writes_its_run_folder_and_oracles_log_both_changes() {
         assert!(m0.get(k).is_some(), "summary lacks {k}");
     }
     assert!(summary["wall_s"].as_f64().unwrap() > 0.0);
-    assert!(m0["f1"].get("per_seed").is_some() && m0["cumulative_reward"].get("ci95").is_some());
+    assert!(m0["f1"].get("per_seed").is_some() && m0["cumulative_reward"].get("upper").is_some());
     for f in ["report.md", "rewards.png", "detections.png"] {
         assert!(out.join(f).exists(), "{f}");
     }
@@ -283,7 +292,7 @@ fn bad_input_is_one_line_and_exit_code_2() {
     std::fs::write(&f, text.replace("policy_window = 10", "policy_window = 1")).unwrap();
     check(
         nsrl(&["run", f.to_str().unwrap()]),
-        &["darl.policy_window", "2..=100000"],
+        &["method.darl.policy_window", "2..=100000"],
     );
     std::fs::write(&f, text.replace("episodes = 120", "episodes = 5")).unwrap();
     check(
@@ -295,5 +304,67 @@ fn bad_input_is_one_line_and_exit_code_2() {
         &["experiment.toml"],
     );
     check(nsrl(&["report", d.to_str().unwrap()]), &["experiment.toml"]);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn nsrl_detect_replays_exactly_what_a_darl_plus_run_detected() {
+    // darl-plus logs the transitions it feeds its detector; nsrl-detect's
+    // dynamics-residual with darl-plus's options (confirm 3, margin 0.9 over
+    // the empirical null, refractory 50 episodes, ±1 actions, f-test) on that
+    // file declares the same changes: the same p-values and statistics, bit
+    // for bit, each at an episode that had finished when the run declared it.
+    let d = tmp("replay");
+    let f = tiny_experiment(&d, "replay", &["darl-plus"], 120);
+    let text = std::fs::read_to_string(&f).unwrap();
+    std::fs::write(
+        &f,
+        format!("{text}\n[method.darl-plus]\nlog_transitions = true\n"),
+    )
+    .unwrap();
+    let out = d.join("out");
+    let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = out.join("cartpole__darl-plus__0");
+    let det = lines(&run.join("detections.csv"));
+    assert!(det.len() > 1, "the run declared no change: {det:?}");
+    let transitions = run.join("transitions.csv");
+    let mut args = vec![
+        "detect",
+        "--detector",
+        "dynamics-residual",
+        "--input",
+        transitions.to_str().unwrap(),
+    ];
+    for s in [
+        "state_dim=4",
+        "action_dim=1",
+        "action_encoding=sign",
+        "rule=f-test",
+        "confirm=3",
+        "null_margin=0.9",
+        "refractory_episodes=50",
+    ] {
+        args.extend(["--set", s]);
+    }
+    let o = nsrl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let alarms: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|v| v.get("p_value").is_some())
+        .collect();
+    assert_eq!(alarms.len(), det.len() - 1, "{alarms:?} vs {det:?}");
+    for (a, row) in alarms.iter().zip(&det[1..]) {
+        let f: Vec<&str> = row.split(',').collect();
+        let (done, p, score): (u64, f64, f64) = (
+            f[1].parse().unwrap(),
+            f[3].parse().unwrap(),
+            f[4].parse().unwrap(),
+        );
+        assert_eq!(a["p_value"].as_f64(), Some(p), "{a} vs {row}");
+        assert_eq!(a["score"].as_f64(), Some(score), "{a} vs {row}");
+        assert!(a["episode"].as_u64().unwrap() < done, "{a} vs {row}");
+    }
     std::fs::remove_dir_all(&d).ok();
 }

@@ -1,7 +1,7 @@
 //! `nsrl train` from the outside (issue 3): bad input gives one `error:`
 //! line and exit code 2; the same seed gives the same `episodes.csv`; a run
 //! killed mid-way and resumed with `--resume` writes the same file as one
-//! that was not interrupted; `summary.json` holds the promised keys.
+//! that was not interrupted; `run.json` holds the promised keys.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -99,7 +99,13 @@ fn train(dir: &Path, extra: &[&str]) -> String {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    std::fs::read_to_string(dir.join("episodes.csv")).unwrap()
+    logs(dir)
+}
+
+/// `episodes.csv` and `updates.csv`, one after the other.
+fn logs(dir: &Path) -> String {
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap();
+    format!("{}{}", read("episodes.csv"), read("updates.csv"))
 }
 
 #[test]
@@ -114,22 +120,18 @@ fn same_seed_same_csv_and_killed_then_resumed_run_matches() {
     let csv_a = train(&a, &steps);
     assert_eq!(
         csv_a.lines().next(),
-        Some("episode,env_step,return,length,stage")
+        Some("episode,env_step,update,stage,charts/episodic_return,charts/episodic_length")
     );
     assert!(csv_a.lines().count() > 50);
     assert_eq!(train(&b, &steps), csv_a);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
-    for k in [
-        "env_steps",
-        "episodes",
-        "wall_s",
-        "steps_per_s",
-        "mean_return_last_20",
-    ] {
-        assert!(summary.get(k).is_some(), "summary.json lacks {k}");
+    assert!(csv_a.contains("\nupdate,env_step,episodes,losses/policy_loss,"));
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("run.json")).unwrap()).unwrap();
+    for k in ["env_steps", "episodes", "wall_s", "steps_per_s"] {
+        assert!(record.get(k).is_some(), "run.json lacks {k}");
     }
-    assert_eq!(summary["env_steps"], 30720);
+    assert!(record["extra"].get("mean_return_last_20").is_some());
+    assert_eq!(record["env_steps"], 30720);
     let config = std::fs::read_to_string(a.join("config.toml")).unwrap();
     assert!(
         config.contains("learning_rate") && config.contains("hidden_sizes"),
@@ -164,7 +166,7 @@ fn same_seed_same_csv_and_killed_then_resumed_run_matches() {
     child.wait().unwrap();
     assert!(ck.exists());
     assert!(
-        !c.join("summary.json").exists(),
+        !c.join("run.json").exists(),
         "the run finished before it could be interrupted"
     );
     let out = run(&["train", "--resume", c.to_str().unwrap()]);
@@ -173,10 +175,7 @@ fn same_seed_same_csv_and_killed_then_resumed_run_matches() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert_eq!(
-        std::fs::read_to_string(c.join("episodes.csv")).unwrap(),
-        csv_a
-    );
+    assert_eq!(logs(&c), csv_a);
     let _ = std::fs::remove_dir_all(root);
 }
 

@@ -6,22 +6,79 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clap::Args;
-use nsrl::experiment::{self, presets, ExperimentConfig};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use nsrl_eval::summary::Summary;
+use nsrl_methods::registry::Registry;
+use nsrl_methods::run::{Progress, RunProgress};
+use nsrl_methods::{experiment, presets, ExperimentConfig};
 
 /// Seeds of the default `nsrl run` (the preset has 5; see [`run`]).
 const DEFAULT_SEEDS: usize = 3;
 
-/// Seconds one 1500-episode CartPole run of a method takes on the 2-core
-/// development machine with two runs side by side, with a 1.5× margin for a
-/// busier machine (used for the time estimate only). Measured in the default
-/// run (3 seeds, release build): ppo 6–8 s, crl-unsup 3–5, odcp 7–9, gem
-/// 21–24, darl-plus 16–20, darl 32–62.
-fn est_run_s(method: &str) -> f64 {
-    match method.trim_end_matches("-oracle") {
-        "ppo" | "crl-unsup" | "odcp" | "restart" => 12.0,
-        "gem" => 35.0,
-        "darl-plus" => 30.0,
-        _ => 90.0, // darl and its ablations (MMD test per episode, K extra gradients per minibatch)
+/// Progress bars on stderr: one for the experiment, one per run.
+struct Bars {
+    multi: MultiProgress,
+    total: ProgressBar,
+    style: ProgressStyle,
+}
+
+impl Bars {
+    fn new() -> anyhow::Result<Self> {
+        let multi = MultiProgress::new();
+        if !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+            multi.set_draw_target(ProgressDrawTarget::hidden());
+        }
+        let total = multi.add(ProgressBar::new(0));
+        total.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>28} [{bar:30}] {pos}/{len} runs  {elapsed_precise}",
+            )?
+            .progress_chars("#> "),
+        );
+        let style =
+            ProgressStyle::with_template("{prefix:>28} [{bar:30}] {pos:>5}/{len} ep  {msg}")?
+                .progress_chars("=> ");
+        Ok(Self {
+            multi,
+            total,
+            style,
+        })
+    }
+}
+
+struct RunBar {
+    bar: ProgressBar,
+    total: ProgressBar,
+}
+
+impl Progress for Bars {
+    fn experiment(&self, name: &str, runs: usize) {
+        self.total.reset();
+        self.total.set_length(runs as u64);
+        self.total.set_prefix(name.to_string());
+    }
+    fn run(&self, label: &str, seed: u64, episodes: u64) -> Box<dyn RunProgress> {
+        let bar = self.multi.add(ProgressBar::new(episodes));
+        bar.set_style(self.style.clone());
+        bar.set_prefix(format!("{label} s{seed}"));
+        Box::new(RunBar {
+            bar,
+            total: self.total.clone(),
+        })
+    }
+}
+
+impl RunProgress for RunBar {
+    fn update(&self, episodes: u64, steps_per_s: f64) {
+        self.bar.set_position(episodes);
+        self.bar.set_message(format!("{steps_per_s:.0} steps/s"));
+    }
+    fn finish(&self, message: &str) {
+        self.bar.finish_with_message(message.to_string());
+        self.total.inc(1);
+    }
+    fn fail(&self) {
+        self.bar.abandon_with_message("failed");
     }
 }
 
@@ -76,7 +133,12 @@ fn jobs(a: Option<usize>) -> anyhow::Result<usize> {
 }
 
 /// Applies `--seeds`, `--episodes`, `--methods` to an experiment.
-fn apply(cfg: &mut ExperimentConfig, a: &RunArgs, from_preset: bool) -> anyhow::Result<()> {
+fn apply(
+    reg: &Registry,
+    cfg: &mut ExperimentConfig,
+    a: &RunArgs,
+    from_preset: bool,
+) -> anyhow::Result<()> {
     if let Some(s) = a.seeds {
         cfg.seeds = s;
     }
@@ -85,7 +147,7 @@ fn apply(cfg: &mut ExperimentConfig, a: &RunArgs, from_preset: bool) -> anyhow::
     }
     if let Some(ms) = &a.methods {
         for m in ms {
-            experiment::methods::parse(m)?;
+            reg.parse(m)?;
             if from_preset && !cfg.methods.contains(m) {
                 bail!(
                     "method '{m}' is not part of experiment '{}'; it runs: {}",
@@ -96,38 +158,53 @@ fn apply(cfg: &mut ExperimentConfig, a: &RunArgs, from_preset: bool) -> anyhow::
         }
         cfg.methods = ms.clone();
     }
-    cfg.check()?;
+    reg.check(cfg)?;
     Ok(())
 }
 
-fn print_list() {
+fn print_list(reg: &Registry) {
     println!("presets:");
-    for (n, d) in presets::PRESETS {
-        println!("  {n:<28} {d}");
+    for p in presets::all(reg) {
+        println!("  {:<28} {}", p.name, p.description);
     }
-    println!("methods:");
-    for (n, d) in experiment::methods::METHODS {
-        println!("  {n:<28} {d}");
+    println!("methods (options: [method.<table>] in an experiment file, with their defaults):");
+    let mut shown = Vec::new();
+    for d in reg.defs() {
+        println!("  {:<28} {}", d.name(), d.summary());
+        let key = d.options_key();
+        if shown.contains(&key) {
+            continue;
+        }
+        shown.push(key);
+        let cfg = ExperimentConfig::new("list", "cartpole", 10, 1, &[d.name()]);
+        if let Ok(toml::Value::Table(t)) = d.resolved(&cfg, &toml::Table::new()) {
+            if let Some(toml::Value::Table(o)) = t.get("options") {
+                for (k, v) in o {
+                    println!("  {:<28}   [method.{key}] {k} = {v}", "");
+                }
+            }
+        }
     }
     println!(
         "  <method>-oracle              the method with the true change points (detector bypassed)"
     );
 }
 
-fn finish(s: &experiment::Summary, dir: &Path) {
-    let input = experiment::summary::report_input(s);
+fn finish(s: &Summary, dir: &Path) {
     println!("\n{}", s.name);
-    print!("{}", nsrl_eval::report::f1_table(&input));
+    print!("{}", nsrl_eval::report::f1_table(s));
     println!("report: {}", dir.join("report.md").display());
 }
 
 /// Runs an experiment.
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
     nsrl_agents::single_threaded();
+    let reg = Registry::builtin();
     if a.list {
-        print_list();
+        print_list(&reg);
         return Ok(());
     }
+    let bars = Bars::new()?;
     let jobs = jobs(a.jobs)?;
     if let Some(dir) = &a.resume {
         let p = dir.join("experiment.toml");
@@ -138,8 +215,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         if a.seeds.is_some() || a.episodes.is_some() || a.methods.is_some() {
             bail!("--resume runs the experiment as it was started; drop --seeds, --episodes and --methods");
         }
-        apply(&mut cfg, &a, false)?;
-        let s = experiment::run_experiment(&cfg, dir, jobs, true)?;
+        apply(&reg, &mut cfg, &a, false)?;
+        let s = experiment::run_experiment(&reg, &cfg, dir, jobs, &bars)?;
         finish(&s, dir);
         return Ok(());
     }
@@ -152,9 +229,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
                 ExperimentConfig::from_toml(&text).with_context(|| format!("{}", f.display()))?;
             (vec![cfg], false, false)
         }
-        (None, Some(p)) => (presets::preset(p)?.experiments, true, false),
+        (None, Some(p)) => (presets::preset(&reg, p)?.experiments, true, false),
         (None, None) => (
-            presets::preset("chapter3-cartpole")?.experiments,
+            presets::preset(&reg, "chapter3-cartpole")?.experiments,
             true,
             true,
         ),
@@ -164,14 +241,18 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         if default_run && a.seeds.is_none() {
             cfg.seeds = DEFAULT_SEEDS;
         }
-        apply(&mut cfg, &a, from_preset)?;
+        apply(&reg, &mut cfg, &a, from_preset)?;
         let out = match (&a.out, many) {
             (Some(o), false) => o.clone(),
             (Some(o), true) => o.join(&cfg.name),
             (None, _) => PathBuf::from("runs").join(&cfg.name),
         };
         let runs = cfg.methods.len() * cfg.seeds;
-        let est = cfg.methods.iter().map(|m| est_run_s(m)).sum::<f64>()
+        let est = reg
+            .specs(&cfg)?
+            .iter()
+            .map(|s| s.def.est_run_s())
+            .sum::<f64>()
             * cfg.seeds as f64
             * (cfg.episodes as f64 / 1500.0)
             / jobs.min(runs) as f64;
@@ -185,7 +266,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             (est / 60.0).max(0.1),
             out.display()
         );
-        let s = experiment::run_experiment(&cfg, &out, jobs, true)?;
+        let s = experiment::run_experiment(&reg, &cfg, &out, jobs, &bars)?;
         finish(&s, &out);
         eprintln!("{}: {:.0} s", cfg.name, s.wall_s);
     }
@@ -194,7 +275,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
 
 /// Rebuilds a report.
 pub fn report(a: ReportArgs) -> anyhow::Result<()> {
-    let s = experiment::rebuild_report(&a.dir)?;
+    let s = experiment::rebuild_report(&Registry::builtin(), &a.dir)?;
     finish(&s, &a.dir);
     Ok(())
 }

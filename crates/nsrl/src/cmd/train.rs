@@ -1,7 +1,7 @@
 //! `nsrl train` (train a learner, with a run folder, checkpoints and
 //! `--resume`) and `nsrl bench ppo` (PPO training speed on CartPole).
 //!
-//! The engine is [`nsrl_agents::trainer::Trainer`]; this module parses the
+//! The engine is [`nsrl_methods::train::Trainer`]; this module parses the
 //! flags, resolves the config (preset → `--config` file → flags), draws the
 //! progress bar on stderr and prints where the run went.
 
@@ -12,9 +12,9 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use nsrl_agents::ppo::{GradEngine, PRESETS};
-use nsrl_agents::trainer::{TrainSpec, Trainer, ALGOS};
 use nsrl_agents::{NoHook, Ppo, PpoConfig};
 use nsrl_envs::{SyncVectorEnv, VectorEnv};
+use nsrl_methods::train::{TrainSpec, Trainer, ALGOS};
 
 /// `nsrl train` arguments.
 #[derive(Args, Debug)]
@@ -177,14 +177,14 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     }
     bar.finish_and_clear();
     let dir = trainer.dir().to_path_buf();
+    let last20 = trainer.mean_return_last_20();
     let s = trainer.finish()?;
     println!(
         "{}: {} steps, {} episodes, mean return (last 20) {}, {:.0} steps/s, {:.1} s",
         dir.display(),
         s.env_steps,
         s.episodes,
-        s.mean_return_last_20
-            .map_or("-".to_string(), |r| format!("{r:.1}")),
+        last20.map_or("-".to_string(), |r| format!("{r:.1}")),
         s.steps_per_s,
         s.wall_s
     );

@@ -3,346 +3,390 @@
 //! DARL's detection reads environment change off the learner (its weight
 //! updates) and the state marginal; both move when the *policy* changes, so
 //! they fire while the agent is still learning and miss changes that do not
-//! hurt the return (findings/darl-cartpole-study.md: F1 ≤ 0.39). An
-//! environment change is a change of P(s′ | s, a); a policy change is not.
-//! darl-plus therefore tests every finished episode's transitions
-//! `(s, a, s′)` against a one-step dynamics model fitted on the agent's own
-//! transitions since the last declared change
-//! (findings/dynamics-residual-study.md), with nsrl-detect's
-//! [`LinearModel`] (least squares of s′ − s on (s, a, 1), or with
-//! second-order terms; discrete actions as ±1 for two actions, one-hot
-//! otherwise).
-//!
-//! **The per-episode test** is nsrl-detect's `dynamics-residual` f-test
-//! rule: q_d = (mse_d + f_d)/(σ̂²_d + f_d) per state dimension, log₁₀ q the
-//! max over d; an episode is *anomalous* when its F-test p-value is below
-//! α / N (Bonferroni over a run of N episodes and over dimensions), q exceeds
-//! a minimum effect (`min_q`), and log₁₀ q exceeds every reference episode's
-//! leave-one-episode-out log₁₀ q (an empirical null).
-//!
-//! **What makes it robust: confirmation.** On noise-free dynamics the
-//! residual is model misfit, not noise; it drifts as the policy visits new
-//! states, and a single anomalous episode is then often the policy, not the
-//! world (on the Table 3.1 stream the single-episode rule raised 3 false
-//! alarms in one run, at log₁₀ q ≈ 1–2 against 5.6–6.9 at the changes). An
-//! environment change persists: every later episode runs under the new
-//! dynamics. So an anomalous episode is held out of the reference and the
-//! change is declared only when the next `confirm − 1` episodes are
-//! anomalous against the same reference too; if one is not, the held-out
-//! episodes were ordinary and join the reference. Under the empirical null a
-//! stationary episode beats the reference's worst leave-one-out episode with
-//! probability about 1/(n + 1) for n reference episodes, so `confirm`
-//! consecutive ones have about 1/(n + 1)^confirm; a real change costs
-//! `confirm − 1` episodes of delay (3 by default). After a declared change
-//! the reference restarts from the confirming episodes, and no new change is
-//! declared for `refractory_episodes` episodes (50): the agent relearns for
-//! tens of episodes after a change, its states move while the fresh
-//! reference is still small, and the first 3-seed run of the frozen rule
-//! (refractory 25) raised its false alarms 26–60 episodes after a change
-//! (and one at 1271). Two real changes less than 50 episodes apart would be
-//! merged into one; the presets' closest are 150 apart.
-//!
-//! **And a margin over the empirical null.** An anomalous episode must beat
-//! the reference's worst leave-one-out episode by `null_margin` in log₁₀ q
-//! (0.9, nearly tenfold). In a study of PPO streams (`study.rs`, seeds 0–1,
-//! before the 5-seed runs), episodes that passed the plain null without a
-//! change beat it by at most 0.72 on the Table 3.1 stream, while true changes
-//! beat it by 4.3–5.5 there and by 1.07–2.1 under velocity noise σ = 0.05;
-//! 0.9 sits between the two. It was fixed before the runs reported in the
-//! issue's closing note; seeds 2–4 of those are held out.
+//! hurt the return (findings/darl-cartpole-study.md). An environment change
+//! is a change of P(s′ | s, a); a policy change is not. darl-plus therefore
+//! tests every finished episode's transitions `(s, a, s′)` against a
+//! one-step dynamics model fitted on the agent's own transitions since the
+//! last declared change (findings/dynamics-residual-study.md): nsrl-detect's
+//! `dynamics-residual` detector with its f-test rule, confirmation over
+//! `confirm` consecutive episodes, a margin over the empirical null and a
+//! refractory period. The rule and the reasons for each of its settings
+//! are documented there
+//! ([`nsrl_detect::detectors::dynamics_residual`]); `nsrl detect --detector
+//! dynamics-residual` with the same options runs exactly the rule a
+//! darl-plus run runs (with `log_transitions = true` a run writes the
+//! transitions it fed, `transitions.csv`, in the row layout `nsrl detect`
+//! reads).
 //!
 //! Everything else (stored policies, the constrained gradient) is DARL's
 //! adapter ([`super::darl::DarlAdapter`]), by default **without the norm
-//! constraint of Eq. 3.12** (`[darl_plus] norm_constraint = false`): the
-//! direction constraints hᵀg_k ≥ d_k^(m)‖g_k‖ (Eq. 3.11) stay. Right after
-//! a change d_k^(c) ≈ 1, so Eq. 3.12 pins the update to the stored policy's
-//! own gradient; with it, darl-plus earned 1.9 % less than PPO on
-//! `chapter3-cartpole`, without it 9.5 % more (5 seeds each; this choice was
-//! made after seeing those runs, so the frequency and noise presets below are
-//! the check on other streams).
-//!
-//! **Results** (this 2-core machine, thesis budget of 1500 episodes, Table
-//! 3.2 PPO, tolerance 25 episodes; `nsrl run --preset …`):
-//!
-//! | stream | seeds | F1 | false alarms / run | mean delay |
-//! |---|---|---|---|---|
-//! | `chapter3-cartpole` (Table 3.1) | 5 | 0.96 | 0.2 | 3.8 |
-//! | the same, refractory 25 (the rule frozen before any 5-seed run) | 5 | 0.92 | 0.4 | 3.8 |
-//! | `chapter3-frequency` 3 / 5 / 10 change points | 3 | 0.93 / 0.96 / 0.97 | 0.3 / 0.3 / 0.7 | 4.0 / 4.0 / 3.7 |
-//! | `darl-plus-noise` σ = 0.01 / 0.05 | 3 | 1.00 / 1.00 | 0 / 0 | 3.8 / 4.0 |
-//! | `darl-plus-stationary` σ = 0 / 0.05 | 3 | – | 0 / 0 | – |
-//!
-//! The detection rows above used the full DARL adapter (Eq. 3.11 + 3.12);
-//! with it the cumulative reward against PPO was −1.9 % on
-//! `chapter3-cartpole` (intervals overlap), +1.2 % / −9.8 % under noise
-//! σ = 0.01 / 0.05 and −22 % / −30 % with 5 / 10 change points (each stored
-//! policy adds constraints). With the default direction-only adapter on
-//! `chapter3-cartpole` (5 seeds): F1 1.00, no false alarm, delay 3.8, and
-//! cumulative reward +9.5 % over PPO (470 k ± 60 k against 429 k ± 48 k;
-//! mean return after the first change 272 against 232). On the other
-//! streams (3 seeds each, same seeds as PPO's): F1 1.00 and no false alarm
-//! with 3, 5 and 10 change points and under noise σ = 0.01 and 0.05;
-//! cumulative reward against PPO +16 % (3 change points), −14 % (5),
-//! −21 % (10), +12 % (σ 0.01), −5 % (σ 0.05): with frequent changes even
-//! the direction constraints of the stored policies cost more than they
-//! give. On the smaller
-//! changes of `darl-plus-small` (2 seeds): pole length 0.5 → 0.7 → 0.4 F1
-//! 1.00 with no false alarm; gravity ±25 % F1 0 (both changes missed) at no
-//! cost: the agent kept a return of 500 throughout, exactly as PPO, while
-//! adapting at the true change points (`darl-plus-oracle`) lost 11.8 %.
+//! constraint of Eq. 3.12** (`norm_constraint = false`): the direction
+//! constraints hᵀg_k ≥ d_k^(m)‖g_k‖ (Eq. 3.11) stay. Right after a change
+//! d_k^(c) ≈ 1, so Eq. 3.12 pins the update to the stored policy's own
+//! gradient; on `chapter3-cartpole` that cost reward against PPO where the
+//! direction constraints alone gained (this choice was made after seeing
+//! those runs, so the frequency, noise and small-change presets are the
+//! check on other streams).
 
-use nsrl_detect::detectors::dynamics_residual::{DynamicsModel, LinearModel, Transition};
+#[cfg(test)]
+mod study;
+
+use nsrl_agents::learner::Learner;
+use nsrl_detect::detectors::dynamics_residual::{
+    ActionEncoding, DynamicsResidual, DynamicsResidualConfig, EpisodeTest, ResidualRule, Transition,
+};
+use nsrl_envs::schedule::{Schedule, Stage};
 use nsrl_envs::Space;
+use serde::{Deserialize, Serialize};
 
-use super::{ChangeDetector, Declared, Evidence};
-use crate::experiment::config::DarlPlusOptions;
-use crate::experiment::ExperimentError;
+use crate::config::{int_in, real};
+use crate::error::{ExperimentError, Result};
+use crate::gradient::{
+    det_err, Adapter, ChangeDetector, Evidence, GradientMethodDef, MethodOptions,
+};
+use crate::method::{Declared, RunContext};
+use crate::methods::darl::{check_memory, DarlAdapter};
+use crate::presets::{base, Preset};
+use crate::run::folder::ReplayLog;
 
-/// How actions are turned into model inputs.
-#[derive(Debug, Clone, Copy)]
-enum Encoding {
-    /// Two discrete actions: index 0/1 → −1/+1.
-    Sign,
-    /// n discrete actions: one-hot.
-    OneHot(usize),
-    /// Continuous: as stored.
-    Raw,
+/// darl-plus's options (`[method.darl-plus]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DarlPlusOptions {
+    /// Consecutive anomalous episodes needed to declare a change (1 = the
+    /// single-episode rule). 1..=100.
+    pub confirm: usize,
+    /// An anomalous episode's log₁₀ q must exceed the empirical null by
+    /// this much. 0..=10.
+    pub null_margin: f64,
+    /// Episodes after a declared change before a new one may be declared.
+    /// 0..=100_000.
+    pub refractory_episodes: u64,
+    /// DARL's adapter with (true) or without (false, the default) the norm
+    /// constraint of Eq. 3.12.
+    pub norm_constraint: bool,
+    /// States stored per old policy (M_k). 1..=100_000.
+    pub memory_states: usize,
+    /// At most this many stored policies. 1..=64.
+    pub max_memories: usize,
+    /// Write the transitions fed to the detector to the run's
+    /// `transitions.csv` (rows `episode, s…, a…, s′…`, raw actions), for
+    /// `nsrl detect`.
+    pub log_transitions: bool,
+    /// The per-episode test's other options (nsrl-detect's
+    /// `dynamics-residual` config and defaults; the dimensions and the
+    /// action encoding come from the environment, the rule is the f-test,
+    /// and `confirm`, `null_margin`, `refractory_episodes` are the ones
+    /// above).
+    pub detector: DynamicsResidualConfig,
 }
 
-/// The test of one episode against the reference.
-#[derive(Debug, Clone, Copy)]
-pub struct EpisodeTest {
-    /// Whether the episode fails the test.
-    pub anomalous: bool,
-    /// log₁₀ q.
-    pub log_q: f64,
-    /// Bonferroni-adjusted p-value.
-    pub p_value: f64,
-    /// The empirical null: largest leave-one-out log₁₀ q of the reference.
-    pub null_max: f64,
+impl Default for DarlPlusOptions {
+    fn default() -> Self {
+        Self {
+            confirm: 3,
+            null_margin: 0.9,
+            refractory_episodes: 50,
+            norm_constraint: false,
+            memory_states: 256,
+            max_memories: 8,
+            log_transitions: false,
+            detector: DynamicsResidualConfig::default(),
+        }
+    }
 }
 
-/// darl-plus's detector.
-pub struct ResidualDetector {
-    opts: DarlPlusOptions,
-    model: LinearModel,
-    enc: Encoding,
-    pending: Vec<(Vec<Transition>, EpisodeTest)>,
-    blocked_until: u64,
-    /// Every episode's test, when tracing is on (studies).
-    pub trace: Option<Vec<(u64, EpisodeTest)>>,
+impl DarlPlusOptions {
+    /// The detector's full config for the given spaces.
+    pub fn detector_config(&self, obs: &Space, act: &Space) -> DynamicsResidualConfig {
+        let (action_encoding, action_dim) = match act {
+            Space::Discrete { n: 2, .. } => (ActionEncoding::Sign, 1),
+            Space::Discrete { n, .. } => (ActionEncoding::OneHot, *n as usize),
+            other => (ActionEncoding::Raw, other.flat_dim()),
+        };
+        DynamicsResidualConfig {
+            state_dim: obs.flat_dim(),
+            action_dim,
+            action_encoding,
+            rule: ResidualRule::FTest,
+            confirm: self.confirm,
+            null_margin: self.null_margin,
+            refractory_episodes: self.refractory_episodes,
+            ..self.detector.clone()
+        }
+    }
 }
 
-impl ResidualDetector {
-    /// A detector for the given observation and action spaces.
+impl MethodOptions for DarlPlusOptions {
+    fn check(&self, key: &str) -> Result<()> {
+        let f = |n: &str| format!("method.{key}.{n}");
+        int_in(&f("confirm"), self.confirm, 1, 100)?;
+        let m = self.null_margin;
+        real(&f("null_margin"), m, (0.0..=10.0).contains(&m), "0..=10")?;
+        int_in(
+            &f("refractory_episodes"),
+            self.refractory_episodes,
+            0,
+            100_000,
+        )?;
+        check_memory(key, self.memory_states, self.max_memories)?;
+        let d = DynamicsResidualConfig::default();
+        let own = &self.detector;
+        for (name, set) in [
+            ("confirm", own.confirm != d.confirm),
+            ("null_margin", own.null_margin != d.null_margin),
+            (
+                "refractory_episodes",
+                own.refractory_episodes != d.refractory_episodes,
+            ),
+            ("rule", own.rule != d.rule),
+            ("action_encoding", own.action_encoding != d.action_encoding),
+        ] {
+            if set {
+                return Err(ExperimentError::Invalid(format!(
+                    "method.{key}.detector.{name} is set by darl-plus itself; set method.{key}.{name} (where it exists) instead"
+                )));
+            }
+        }
+        own.check()
+            .map_err(|e| ExperimentError::Invalid(format!("method.{key}.detector: {e}")))
+    }
+}
+
+/// darl-plus's detector: nsrl-detect's `dynamics-residual` fed one
+/// episode's transitions at a time.
+pub struct DarlPlusDetector {
+    det: DynamicsResidual,
+    state_dim: usize,
+    log: Option<ReplayLog>,
+}
+
+impl DarlPlusDetector {
+    /// A detector for the given spaces; with `log`, the transitions fed are
+    /// written there.
     pub fn new(
         o: &DarlPlusOptions,
-        obs_space: &Space,
-        act_space: &Space,
-        _seed: u64,
-    ) -> Result<Self, ExperimentError> {
-        o.detector
-            .check()
-            .map_err(|e| ExperimentError::Invalid(format!("darl_plus.detector: {e}")))?;
-        let (enc, dim) = match act_space {
-            Space::Discrete { n, .. } if *n == 2 => (Encoding::Sign, 1),
-            Space::Discrete { n, .. } => (Encoding::OneHot(*n as usize), *n as usize),
-            other => (Encoding::Raw, other.flat_dim()),
-        };
-        let sd = obs_space.flat_dim();
-        let model = LinearModel::new(
-            sd,
-            dim,
-            o.detector.features,
-            o.detector.target,
-            o.detector.ridge,
-        );
+        obs: &Space,
+        act: &Space,
+        seed: u64,
+        log: Option<ReplayLog>,
+    ) -> Result<Self> {
+        let cfg = o.detector_config(obs, act);
+        let state_dim = cfg.state_dim;
         Ok(Self {
-            opts: o.clone(),
-            model,
-            enc,
-            pending: Vec::new(),
-            blocked_until: 0,
-            trace: None,
+            det: cfg.build(seed).map_err(det_err)?,
+            state_dim,
+            log,
         })
     }
 
-    fn encode(&self, a: &[f64]) -> Vec<f64> {
-        match self.enc {
-            Encoding::Sign => vec![if a[0] > 0.5 { 1.0 } else { -1.0 }],
-            Encoding::OneHot(n) => {
-                let mut v = vec![0.0; n];
-                let i = (a[0].round().max(0.0) as usize).min(n - 1);
-                v[i] = 1.0;
-                v
-            }
-            Encoding::Raw => a.to_vec(),
-        }
+    /// Records every episode's test (studies).
+    pub fn set_trace(&mut self, on: bool) {
+        self.det.set_trace(on);
     }
 
-    /// The f-test rule of nsrl-detect's `dynamics-residual` on one episode;
-    /// `None` while the reference is too small.
-    fn test(&self, episode: &[Transition]) -> Option<EpisodeTest> {
-        let c = &self.opts.detector;
-        let sc = c.score_episode(&self.model, episode)?;
-        if !sc.f_defined {
-            return None;
-        }
-        let (log_q, p) = (sc.log_q, sc.p);
-        let mut anomalous = p < c.alpha / c.bonferroni_n as f64 && log_q > c.min_q.log10();
-        let mut null_max = f64::NEG_INFINITY;
-        if c.empirical_null {
-            null_max = sc.null_max(&self.model);
-            anomalous = anomalous && log_q > null_max + self.opts.null_margin;
-        }
-        Some(EpisodeTest {
-            anomalous,
-            log_q,
-            p_value: (p * c.bonferroni_n as f64).min(1.0),
-            null_max,
-        })
-    }
-
-    fn add(&mut self, episode: &[Transition]) {
-        self.model.add_episode(episode);
-        let max = self.opts.detector.max_reference_episodes;
-        if max > 0 {
-            while self.model.episodes() > max {
-                self.model.remove_oldest();
-            }
-        }
-    }
-
-    /// Feeds one episode (index `index`); `Some` when a change is declared.
-    fn feed(&mut self, index: u64, episode: Vec<Transition>) -> Option<Declared> {
-        let t = self.test(&episode);
-        if let (Some(tr), Some(t)) = (self.trace.as_mut(), t) {
-            tr.push((index, t));
-        }
-        match t {
-            Some(t) if t.anomalous => {
-                self.pending.push((episode, t));
-                if self.pending.len() >= self.opts.confirm {
-                    let first = self.pending[0].1;
-                    self.model.clear();
-                    for (ep, _) in std::mem::take(&mut self.pending) {
-                        self.add(&ep);
-                    }
-                    if index + 1 >= self.blocked_until {
-                        self.blocked_until = index + 1 + self.opts.refractory_episodes;
-                        return Some(Declared {
-                            p_value: Some(first.p_value),
-                            score: Some(first.log_q),
-                            extent: Some(first.log_q),
-                        });
-                    }
-                }
-                None
-            }
-            _ => {
-                for (ep, _) in std::mem::take(&mut self.pending) {
-                    self.add(&ep);
-                }
-                self.add(&episode);
-                None
-            }
-        }
+    /// The tests recorded so far.
+    pub fn trace(&self) -> Option<&[EpisodeTest]> {
+        self.det.trace()
     }
 }
 
-impl ChangeDetector for ResidualDetector {
-    fn observe(&mut self, ev: &Evidence<'_>) -> Result<Option<Declared>, ExperimentError> {
+/// The header of `transitions.csv` for states of `sd` and raw actions of
+/// `ad` values.
+pub fn transitions_header(sd: usize, ad: usize) -> String {
+    let mut h = vec!["episode".to_string()];
+    h.extend((0..sd).map(|i| format!("s{i}")));
+    h.extend((0..ad).map(|i| format!("a{i}")));
+    h.extend((0..sd).map(|i| format!("next_s{i}")));
+    h.join(",")
+}
+
+impl ChangeDetector for DarlPlusDetector {
+    fn observe(&mut self, ev: &Evidence<'_>) -> Result<Option<Declared>> {
         let mut out = None;
         for ep in ev.new_episodes {
             if ep.states.len() < 2 {
                 continue;
             }
-            let sd = self.model.output_dim();
-            if ep.states[0].len() != sd {
+            if ep.states[0].len() != self.state_dim {
                 return Err(ExperimentError::Invalid(format!(
-                    "darl-plus: states have {} values, the model expects {sd}",
-                    ep.states[0].len()
+                    "darl-plus: states have {} values, the model expects {}",
+                    ep.states[0].len(),
+                    self.state_dim
                 )));
             }
             let tr: Vec<Transition> = (0..ep.states.len() - 1)
                 .map(|t| Transition {
                     s: ep.states[t].clone(),
-                    a: self.encode(&ep.actions[t]),
+                    a: ep.actions[t].clone(),
                     s_next: ep.states[t + 1].clone(),
                 })
                 .collect();
-            if let Some(d) = self.feed(ep.index, tr) {
-                out.get_or_insert(d);
+            if let Some(log) = self.log.as_mut() {
+                for t in &tr {
+                    let mut row = ep.index.to_string();
+                    for v in t.s.iter().chain(&t.a).chain(&t.s_next) {
+                        row.push_str(&format!(",{v}"));
+                    }
+                    log.row(&row)?;
+                }
+                log.flush()?;
+            }
+            let d = self.det.update_episode(ep.index, &tr).map_err(det_err)?;
+            if d.changed {
+                out.get_or_insert(Declared {
+                    p_value: d.p_value,
+                    score: d.score,
+                    extent: d.extent,
+                });
             }
         }
         Ok(out)
     }
 }
 
+/// The `darl-plus` method.
+pub struct DarlPlus;
+
+fn three_stage(param: &str, values: [f64; 3]) -> Schedule {
+    Schedule::episodes(
+        values.iter().map(|v| Stage::new(&[(param, *v)])).collect(),
+        vec![500, 1000],
+        Some(1500),
+    )
+}
+
+impl GradientMethodDef for DarlPlus {
+    type Options = DarlPlusOptions;
+    fn name(&self) -> &'static str {
+        "darl-plus"
+    }
+    fn summary(&self) -> &'static str {
+        "nsrl: dynamics-residual detector (3-episode confirmation) with DARL's direction constraints"
+    }
+    fn detector(
+        &self,
+        o: &DarlPlusOptions,
+        ctx: &RunContext<'_>,
+    ) -> Result<Box<dyn ChangeDetector>> {
+        let log = if o.log_transitions {
+            let ad = ctx.act_space.flat_dim().max(1);
+            let header = transitions_header(ctx.obs_space.flat_dim(), ad);
+            Some(ReplayLog::open(&ctx.dir.join("transitions.csv"), &header)?)
+        } else {
+            None
+        };
+        Ok(Box::new(DarlPlusDetector::new(
+            o,
+            ctx.obs_space,
+            ctx.act_space,
+            ctx.seed,
+            log,
+        )?))
+    }
+    fn adapter(
+        &self,
+        o: &DarlPlusOptions,
+        ctx: &RunContext<'_>,
+        _: &dyn Learner,
+    ) -> Result<Box<dyn Adapter>> {
+        Ok(Box::new(DarlAdapter::new(
+            o.memory_states,
+            o.max_memories,
+            o.norm_constraint,
+            ctx.seed,
+        )))
+    }
+    fn presets(&self) -> Vec<Preset> {
+        let with_noise = |name: &str, env: &str, methods: &[&str], s: &str, v: f64| {
+            let mut c = base(&format!("{name}-{s}"), env, methods);
+            c.velocity_noise = v;
+            c
+        };
+        let small = |name: &str, param: &str, values: [f64; 3]| {
+            let mut c = base(name, "cartpole", &["ppo", "darl-plus", "darl-plus-oracle"]);
+            c.env_overrides.schedule = Some(three_stage(param, values));
+            c
+        };
+        let noisy = ["ppo", "darl", "darl-plus"];
+        vec![
+            Preset {
+                name: "darl-plus-noise",
+                description: "cartpole-ns with velocity noise 0.01 and 0.05",
+                experiments: vec![
+                    with_noise("darl-plus-noise", "cartpole-ns", &noisy, "0.01", 0.01),
+                    with_noise("darl-plus-noise", "cartpole-ns", &noisy, "0.05", 0.05),
+                ],
+            },
+            Preset {
+                name: "darl-plus-stationary",
+                description: "stationary CartPole, noise 0 and 0.05: false alarms",
+                experiments: vec![
+                    with_noise(
+                        "darl-plus-stationary",
+                        "cartpole",
+                        &["darl", "darl-plus"],
+                        "0",
+                        0.0,
+                    ),
+                    with_noise(
+                        "darl-plus-stationary",
+                        "cartpole",
+                        &["darl", "darl-plus"],
+                        "0.05",
+                        0.05,
+                    ),
+                ],
+            },
+            Preset {
+                name: "darl-plus-small",
+                description: "smaller changes: pole length and gravity +-25 %",
+                experiments: vec![
+                    small("darl-plus-small-length", "length", [0.5, 0.7, 0.4]),
+                    small("darl-plus-small-gravity", "gravity", [9.8, 12.25, 7.35]),
+                ],
+            },
+        ]
+    }
+    fn est_run_s(&self) -> f64 {
+        30.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::episodes::EpisodeRecord;
-
-    /// A 1-d linear system s' = s + 0.1·a·g, g = 1 then 3 from episode 30;
-    /// the actions cycle deterministically, plus a tiny deterministic wobble.
-    fn episode(i: u64) -> EpisodeRecord {
-        let g = if i >= 30 { 3.0 } else { 1.0 };
-        let mut s = 0.0f64;
-        let (mut states, mut actions) = (Vec::new(), Vec::new());
-        for t in 0..60u64 {
-            let a = ((t * 7 + i * 3) % 5 > 1) as u8 as f64;
-            states.push(vec![s]);
-            actions.push(vec![a]);
-            let wobble = 1e-3 * (((t * 13 + i * 17) % 11) as f64 - 5.0);
-            s += 0.1 * (2.0 * a - 1.0) * g + wobble;
-        }
-        EpisodeRecord {
-            index: i,
-            ret: 60.0,
-            length: 60,
-            stage: 0,
-            env_step: 0,
-            states,
-            actions,
-        }
-    }
-
-    fn alarms(confirm: usize) -> Vec<u64> {
-        let o = DarlPlusOptions {
-            confirm,
-            ..DarlPlusOptions::default()
-        };
-        let mut d = ResidualDetector::new(
-            &o,
-            &Space::box_uniform(-1.0, 1.0, vec![1]),
-            &Space::discrete(2),
-            0,
-        )
-        .unwrap();
-        let mut out = Vec::new();
-        for i in 0..60 {
-            let e = [episode(i)];
-            let ev = Evidence {
-                update: i,
-                episodes_done: i + 1,
-                env_step: 0,
-                d_c: 1.0,
-                new_episodes: &e,
-            };
-            if d.observe(&ev).unwrap().is_some() {
-                out.push(i + 1);
-            }
-        }
-        out
-    }
 
     #[test]
-    fn a_persistent_change_is_declared_after_confirmation() {
-        // Episode 30 is the first changed one: with confirm = 3 the change is
-        // declared when episode 32 ends (33 episodes done); with confirm = 1
-        // at once (31 done). Nothing else alarms.
-        assert_eq!(alarms(3), vec![33]);
-        assert_eq!(alarms(1), vec![31]);
+    fn its_options_and_the_detectors_own_are_kept_apart() {
+        let o = DarlPlusOptions::default();
+        o.check("darl-plus").unwrap();
+        let c = o.detector_config(&Space::box_uniform(-1.0, 1.0, vec![4]), &Space::discrete(2));
+        assert_eq!(
+            (c.confirm, c.null_margin, c.refractory_episodes),
+            (3, 0.9, 50)
+        );
+        assert_eq!(
+            (c.state_dim, c.action_dim, c.action_encoding),
+            (4, 1, ActionEncoding::Sign)
+        );
+        let c = o.detector_config(&Space::box_uniform(-1.0, 1.0, vec![2]), &Space::discrete(3));
+        assert_eq!(
+            (c.action_dim, c.action_encoding),
+            (3, ActionEncoding::OneHot)
+        );
+        let mut bad = DarlPlusOptions::default();
+        bad.detector.confirm = 2;
+        let e = bad.check("darl-plus").unwrap_err().to_string();
+        assert!(e.contains("method.darl-plus.confirm"), "{e}");
+        let bad = DarlPlusOptions {
+            confirm: 0,
+            ..Default::default()
+        };
+        let e = bad.check("darl-plus").unwrap_err().to_string();
+        assert!(
+            e.contains("method.darl-plus.confirm") && e.contains("1..=100"),
+            "{e}"
+        );
     }
 }

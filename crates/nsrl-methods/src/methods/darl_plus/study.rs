@@ -1,23 +1,22 @@
 //! A study, not a test (`#[ignore]`, compiled for tests only): darl-plus's detector variants on the
 //! streams of plain PPO runs (the detector does not steer PPO, so one run
 //! feeds every variant). Run with
-//! `STUDY_STREAMS=ns,noise01 STUDY_SEEDS=0,1 cargo test -p nsrl --lib study -- --ignored --nocapture`.
+//! `STUDY_STREAMS=ns,noise01 STUDY_SEEDS=0,1 cargo test -p nsrl-methods --lib study -- --ignored --nocapture`.
 //! Prints, per stream and variant, the alarms and the F1 (tolerance 25).
 
-use crate::experiment::config::DarlPlusOptions;
-use crate::experiment::episodes::EpisodeSplitter;
-use crate::experiment::methods::darl_plus::ResidualDetector;
-use crate::experiment::methods::{ChangeDetector, Evidence};
-use crate::experiment::presets;
-use crate::experiment::runner::make_envs;
-use crate::experiment::summary::score;
-use crate::experiment::ExperimentConfig;
+use super::{DarlPlusDetector, DarlPlusOptions};
+use crate::config::ExperimentConfig;
+use crate::episodes::EpisodeSplitter;
+use crate::gradient::{ChangeDetector, Evidence};
+use crate::presets;
+use crate::run::make_envs;
 use nsrl_agents::hook::NoHook;
 use nsrl_agents::ppo::Ppo;
 use nsrl_detect::detectors::dynamics_residual::Features;
 use nsrl_envs::schedule::{Schedule, Stage};
 use nsrl_envs::vector::VectorEnv;
 use nsrl_envs::Env;
+use nsrl_eval::matching::score;
 
 fn stream(name: &str) -> ExperimentConfig {
     let three = |p: &str, v: [f64; 3]| {
@@ -102,11 +101,11 @@ fn darl_plus_variants() {
                 let cps = envs.envs()[0].change_points();
                 let mut ppo = Ppo::new(cfg.ppo.resolve().unwrap(), envs.single_observation_space(), envs.single_action_space(), *seed).unwrap();
                 let vs = variants();
-                let mut dets: Vec<ResidualDetector> = vs
+                let mut dets: Vec<DarlPlusDetector> = vs
                     .iter()
-                    .map(|(_, o)| ResidualDetector::new(o, envs.single_observation_space(), envs.single_action_space(), *seed).unwrap())
+                    .map(|(_, o)| DarlPlusDetector::new(o, envs.single_observation_space(), envs.single_action_space(), *seed, None).unwrap())
                     .collect();
-                dets[2].trace = Some(Vec::new());
+                dets[2].set_trace(true);
                 let mut alarms = vec![Vec::new(); vs.len()];
                 let mut sp = EpisodeSplitter::default();
                 let mut rets = Vec::new();
@@ -125,18 +124,20 @@ fn darl_plus_variants() {
                 let mean = |a: usize, b: usize| rets[a.min(rets.len())..b.min(rets.len())].iter().sum::<f64>() / (b - a) as f64;
                 let mut out = format!("{name} seed {seed} cps {cps:?} mean return 0-500 {:.0} 500-1000 {:.0} 1000-1500 {:.0}\n", mean(0, 500), mean(500, 1000), mean(1000, 1500));
                 for (k, (vn, _)) in vs.iter().enumerate() {
-                    let s = score(&alarms[k], &cps, 25);
-                    out.push_str(&format!("  {vn:<20} F1 {:.2} fp {} delay {:.1} alarms {:?}\n", s.f1, s.fp, s.delay, alarms[k]));
+                    let a: Vec<i64> = alarms[k].iter().map(|&x| x as i64).collect();
+                    let c: Vec<i64> = cps.iter().map(|&x| x as i64).collect();
+                    let s = score(&a, &c, 0, 25);
+                    out.push_str(&format!("  {vn:<20} F1 {:.2} fp {} delay {:.1} alarms {:?}\n", s.f1, s.false_alarms, s.mean_delay, alarms[k]));
                 }
                 // Where the false alarms' log q sit against the null.
-                if let Some(tr) = &dets[2].trace {
+                if let Some(tr) = dets[2].trace() {
                     let near: Vec<String> = tr
                         .iter()
-                        .filter(|(_, t)| t.anomalous)
-                        .map(|(i, t)| format!("{i}:{:.2}/{:.2}", t.log_q, t.null_max))
+                        .filter(|t| t.anomalous)
+                        .map(|t| format!("{}:{:.2}/{:.2}", t.index, t.log_q, t.null_max))
                         .collect();
                     out.push_str(&format!("  anomalous episodes (log q / null max): {}\n", near.join(" ")));
-                    let mut gaps: Vec<f64> = tr.iter().filter(|(_, t)| !t.anomalous).map(|(_, t)| t.log_q - t.null_max).collect();
+                    let mut gaps: Vec<f64> = tr.iter().filter(|t| !t.anomalous).map(|t| t.log_q - t.null_max).collect();
                     gaps.sort_by(|a, b| a.partial_cmp(b).unwrap());
                     if let Some(g) = gaps.last() {
                         out.push_str(&format!("  ordinary episodes: max log q - null {:.2}, 99th pct {:.2}\n", g, gaps[(gaps.len() * 99) / 100]));

@@ -1,0 +1,25 @@
+//! The built-in methods, one folder each (options, detector, adapter,
+//! presets, the thesis's numbers):
+//!
+//! | method | detector | adapter |
+//! |---|---|---|
+//! | [`ppo`] | none | none |
+//! | [`darl`] (`darl`, `darl-policy-only`, `darl-episodic-only`) | policy d_c (3σ window) joined with episodic MMD within 3 updates | DARL's gradient constraint |
+//! | [`darl_plus`] | nsrl-detect's dynamics-residual detector with confirmation | DARL's direction constraints (Eq. 3.11) |
+//! | [`gem`] | true change points (as the thesis runs it) | GEM projection |
+//! | [`crl_unsup`] | reward moving averages (short − long < threshold) | EWC |
+//! | [`odcp`] | Dirichlet likelihood-ratio test | restart |
+//! | [`restart`] (`restart-oracle`) | true change points | restart |
+//!
+//! Any method with a detector also runs in **oracle mode** with the suffix
+//! `-oracle` (`darl-oracle`, `crl-unsup-oracle`, ...): the detector is
+//! bypassed and a change is declared at every true change point. They are
+//! registered in [`crate::registry::Registry::builtin`].
+
+pub mod crl_unsup;
+pub mod darl;
+pub mod darl_plus;
+pub mod gem;
+pub mod odcp;
+pub mod ppo;
+pub mod restart;

@@ -1,0 +1,155 @@
+//! `odcp`: ODCP (SOURCES.md) — a Dirichlet likelihood-ratio test on
+//! compositional data as the detector; restart the network on a detection.
+//!
+//! Choice where the source is silent: the detector is fed one vector per
+//! finished episode (the episode's mean state; per-step feeding at about
+//! 500 k steps a run with a permutation test per step is not affordable).
+
+use nsrl_agents::learner::Learner;
+use nsrl_detect::detectors::odcp::{Odcp as OdcpTest, OdcpConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{int_in, real, ExperimentConfig};
+use crate::error::Result;
+use crate::gradient::{
+    det_err, Adapter, ChangeDetector, Evidence, GradientMethodDef, MethodOptions,
+};
+use crate::method::{Declared, RunContext, Thesis};
+use crate::methods::restart::RestartAdapter;
+use crate::thesis::is_table31;
+
+/// ODCP's options (`[method.odcp]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OdcpOptions {
+    /// Significance level (0.05). (0, 1).
+    pub alpha: f64,
+    /// Permutations (the authors use 1000; fewer keep a run affordable).
+    /// 10..=100_000.
+    pub permutations: usize,
+    /// Episodes after a detection with no new detection.
+    pub refractory_episodes: u64,
+}
+
+impl Default for OdcpOptions {
+    fn default() -> Self {
+        Self {
+            alpha: 0.05,
+            permutations: 200,
+            refractory_episodes: 25,
+        }
+    }
+}
+
+impl MethodOptions for OdcpOptions {
+    fn check(&self, key: &str) -> Result<()> {
+        let a = self.alpha;
+        real(
+            &format!("method.{key}.alpha"),
+            a,
+            a > 0.0 && a < 1.0,
+            "(0, 1)",
+        )?;
+        int_in(
+            &format!("method.{key}.permutations"),
+            self.permutations,
+            10,
+            100_000,
+        )?;
+        int_in(
+            &format!("method.{key}.refractory_episodes"),
+            self.refractory_episodes,
+            0,
+            100_000,
+        )
+    }
+}
+
+/// ODCP's Dirichlet test on per-episode mean states.
+pub struct OdcpDetector {
+    det: OdcpTest,
+    refractory: u64,
+    blocked_until: u64,
+}
+
+impl OdcpDetector {
+    /// A detector with the method's options.
+    pub fn new(o: &OdcpOptions, seed: u64) -> Result<Self> {
+        let det = OdcpConfig {
+            alpha: o.alpha,
+            permutations: o.permutations,
+            ..OdcpConfig::default()
+        }
+        .build(seed)
+        .map_err(det_err)?;
+        Ok(Self {
+            det,
+            refractory: o.refractory_episodes,
+            blocked_until: 0,
+        })
+    }
+}
+
+impl ChangeDetector for OdcpDetector {
+    fn observe(&mut self, ev: &Evidence<'_>) -> Result<Option<Declared>> {
+        let mut out = None;
+        for ep in ev.new_episodes {
+            if ep.states.is_empty() {
+                continue;
+            }
+            let dim = ep.states[0].len();
+            let mut mean = vec![0.0; dim];
+            for s in &ep.states {
+                for (m, x) in mean.iter_mut().zip(s) {
+                    *m += x / ep.states.len() as f64;
+                }
+            }
+            let d = self.det.update(&mean).map_err(det_err)?;
+            if d.changed && ep.index + 1 >= self.blocked_until && out.is_none() {
+                self.blocked_until = ep.index + 1 + self.refractory;
+                out = Some(Declared {
+                    p_value: d.p_value,
+                    score: d.score,
+                    extent: d.extent,
+                });
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The `odcp` method.
+pub struct Odcp;
+
+impl GradientMethodDef for Odcp {
+    type Options = OdcpOptions;
+    fn name(&self) -> &'static str {
+        "odcp"
+    }
+    fn summary(&self) -> &'static str {
+        "ODCP: Dirichlet likelihood-ratio detector + restart"
+    }
+    fn detector(&self, o: &OdcpOptions, ctx: &RunContext<'_>) -> Result<Box<dyn ChangeDetector>> {
+        Ok(Box::new(OdcpDetector::new(o, ctx.seed)?))
+    }
+    fn adapter(
+        &self,
+        _: &OdcpOptions,
+        _: &RunContext<'_>,
+        _: &dyn Learner,
+    ) -> Result<Box<dyn Adapter>> {
+        Ok(Box::new(RestartAdapter::default()))
+    }
+    fn thesis(&self, config: &ExperimentConfig, _: &OdcpOptions, label: &str) -> Thesis {
+        if !is_table31(config) || label != "odcp" {
+            return Thesis::default();
+        }
+        Thesis {
+            f1: Some(0.67),
+            detected: None,
+        }
+    }
+    fn est_run_s(&self) -> f64 {
+        12.0
+    }
+}
