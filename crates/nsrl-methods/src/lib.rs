@@ -18,16 +18,17 @@
 //!
 //! Layers, one way: `nsrl` (command line) → `nsrl-methods` → `nsrl-agents`
 //! / `nsrl-detect` / `nsrl-envs` / `nsrl-eval`. Inside this crate:
-//! [`config`] ← [`method`] ← [`gradient`] ← [`methods`] ← [`registry`] ←
-//! [`run`] ← [`experiment`].
+//! [`config`] ← [`presets`] ← [`method`] ← [`gradient`] ← [`methods`] ←
+//! [`registry`] ← [`run`] ← [`experiment`] (and [`train`], on [`run`]'s
+//! folder format).
 //!
 //! `docs/adding-a-method.md` walks through adding a method, on a real small
 //! one.
 //!
 //! ```no_run
-//! use nsrl_methods::{experiment, presets, registry::Registry};
+//! use nsrl_methods::{experiment, registry::Registry};
 //! let reg = Registry::builtin();
-//! let mut cfg = presets::preset(&reg, "chapter3-cartpole").unwrap().experiments.remove(0);
+//! let mut cfg = reg.preset("chapter3-cartpole").unwrap().experiments.remove(0);
 //! cfg.seeds = 1;
 //! cfg.episodes = 100;
 //! let s = experiment::run_experiment(&reg, &cfg, std::path::Path::new("runs/demo"), 2, &nsrl_methods::run::NoProgress).unwrap();

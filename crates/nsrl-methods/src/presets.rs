@@ -12,8 +12,6 @@
 //! | `darl-plus-noise`, `darl-plus-stationary`, `darl-plus-small` (darl-plus) | its robustness checks |
 
 use crate::config::ExperimentConfig;
-use crate::error::{ExperimentError, Result};
-use crate::registry::Registry;
 
 /// A named list of experiments.
 #[derive(Debug, Clone)]
@@ -32,8 +30,9 @@ pub fn base(name: &str, env: &str, methods: &[&str]) -> ExperimentConfig {
     ExperimentConfig::new(name, env, 1500, 5, methods)
 }
 
-/// The presets that compare several methods.
-fn shared() -> Vec<Preset> {
+/// The presets that compare several methods (the registry adds those of
+/// single methods: [`crate::registry::Registry::presets`]).
+pub fn shared() -> Vec<Preset> {
     let main = ["ppo", "gem", "crl-unsup", "odcp", "darl", "darl-plus"];
     vec![
         Preset {
@@ -75,33 +74,15 @@ fn shared() -> Vec<Preset> {
     ]
 }
 
-/// Every preset: the shared ones, then those of the registry's methods.
-pub fn all(reg: &Registry) -> Vec<Preset> {
-    let mut v = shared();
-    v.extend(reg.method_presets());
-    v
-}
-
-/// Looks a preset up by name; unknown names list the known ones.
-pub fn preset(reg: &Registry, name: &str) -> Result<Preset> {
-    let all = all(reg);
-    let known = all.iter().map(|p| p.name).collect::<Vec<_>>().join(", ");
-    all.into_iter()
-        .find(|p| p.name == name)
-        .ok_or_else(|| ExperimentError::UnknownPreset {
-            name: name.to_string(),
-            known,
-        })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::registry::Registry;
 
     #[test]
     fn every_preset_checks_round_trips_and_unknown_lists_known() {
         let reg = Registry::builtin();
-        let all = all(&reg);
+        let all = reg.presets();
         assert_eq!(all.len(), 7);
         for p in &all {
             assert!(!p.experiments.is_empty());
@@ -112,7 +93,7 @@ mod tests {
                 assert_eq!(&back, e, "{}", p.name);
             }
         }
-        let e = preset(&reg, "chapter3").unwrap_err().to_string();
+        let e = reg.preset("chapter3").unwrap_err().to_string();
         assert!(
             e.contains("chapter3-cartpole-ablation") && e.contains("darl-plus-small"),
             "{e}"

@@ -12,7 +12,7 @@ use crate::gradient::Gradient;
 use crate::method::{MethodDef, OracleMode};
 use crate::methods::darl::Mode;
 use crate::methods::{crl_unsup, darl, darl_plus, gem, odcp, ppo, restart};
-use crate::presets::Preset;
+use crate::presets::{self, Preset};
 
 /// A list of methods.
 #[derive(Default)]
@@ -169,9 +169,23 @@ impl Registry {
         out
     }
 
-    /// The presets that belong to single methods.
-    pub fn method_presets(&self) -> Vec<Preset> {
-        self.defs().flat_map(|d| d.presets()).collect()
+    /// Every preset: the shared ones, then those of single methods.
+    pub fn presets(&self) -> Vec<Preset> {
+        let mut v = presets::shared();
+        v.extend(self.defs().flat_map(|d| d.presets()));
+        v
+    }
+
+    /// Looks a preset up by name; unknown names list the known ones.
+    pub fn preset(&self, name: &str) -> Result<Preset> {
+        let all = self.presets();
+        let known = all.iter().map(|p| p.name).collect::<Vec<_>>().join(", ");
+        all.into_iter()
+            .find(|p| p.name == name)
+            .ok_or_else(|| ExperimentError::UnknownPreset {
+                name: name.to_string(),
+                known,
+            })
     }
 }
 

@@ -10,7 +10,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use nsrl_eval::summary::Summary;
 use nsrl_methods::registry::Registry;
 use nsrl_methods::run::{Progress, RunProgress};
-use nsrl_methods::{experiment, presets, ExperimentConfig};
+use nsrl_methods::{experiment, ExperimentConfig};
 
 /// Seeds of the default `nsrl run` (the preset has 5; see [`run`]).
 const DEFAULT_SEEDS: usize = 3;
@@ -164,7 +164,7 @@ fn apply(
 
 fn print_list(reg: &Registry) {
     println!("presets:");
-    for p in presets::all(reg) {
+    for p in reg.presets() {
         println!("  {:<28} {}", p.name, p.description);
     }
     println!("methods (options: [method.<table>] in an experiment file, with their defaults):");
@@ -229,12 +229,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
                 ExperimentConfig::from_toml(&text).with_context(|| format!("{}", f.display()))?;
             (vec![cfg], false, false)
         }
-        (None, Some(p)) => (presets::preset(&reg, p)?.experiments, true, false),
-        (None, None) => (
-            presets::preset(&reg, "chapter3-cartpole")?.experiments,
-            true,
-            true,
-        ),
+        (None, Some(p)) => (reg.preset(p)?.experiments, true, false),
+        (None, None) => (reg.preset("chapter3-cartpole")?.experiments, true, true),
     };
     let many = experiments.len() > 1;
     for mut cfg in experiments {
