@@ -65,6 +65,11 @@ pub struct ExperimentConfig {
     /// The policy-gradient learner.
     #[serde(default)]
     pub ppo: PpoSection,
+    /// The budget was cut below the schedule's last change point on purpose
+    /// (`nsrl run --episodes` on a preset): change points past it are not
+    /// scored, and the report says so. Without it such a budget is an error.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub budget_cut: bool,
     /// Each method's own options, by the method's option key
     /// (`[method.darl]`, `[method.darl-plus]`, ...). Checked by the method.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -201,6 +206,7 @@ impl ExperimentConfig {
             velocity_noise: 0.0,
             env_overrides: Default::default(),
             ppo: Default::default(),
+            budget_cut: false,
             method: BTreeMap::new(),
         }
     }

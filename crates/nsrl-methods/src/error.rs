@@ -45,6 +45,14 @@ pub enum ExperimentError {
         /// Cause.
         message: String,
     },
+    /// A folder another process is writing.
+    #[error("folder {dir} is in use by {by}; wait for it to finish or use another --out folder")]
+    Busy {
+        /// The folder.
+        dir: String,
+        /// Who holds it (`pid N`).
+        by: String,
+    },
     /// A run folder that cannot be resumed.
     #[error("resume: {0}")]
     Resume(String),

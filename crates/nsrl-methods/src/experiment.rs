@@ -14,11 +14,45 @@ use nsrl_eval::summary::{summarize_method, RunOutcome, Summary};
 use crate::config::ExperimentConfig;
 use crate::error::{ExperimentError, Result};
 use crate::registry::{MethodSpec, Registry};
-use crate::run::folder::{read_run, write_atomic, RunResult};
+use crate::run::folder::{read_run, write_atomic, FolderLock, RunResult};
 use crate::run::{self, Progress};
 
+/// The true change points that a run of `cfg` reaches (those before the
+/// episode budget). One past the budget is an error unless `cfg.budget_cut`
+/// says the budget was cut on purpose (`nsrl run --episodes` on a preset):
+/// those changes are then not scored, and the report says so.
+pub fn reached_change_points(cfg: &ExperimentConfig) -> Result<Vec<u64>> {
+    let cps = run::change_points(cfg)?;
+    let past: Vec<u64> = cps.iter().copied().filter(|&c| c >= cfg.episodes).collect();
+    if !past.is_empty() && !cfg.budget_cut {
+        return Err(ExperimentError::field(
+            "episodes",
+            cfg.episodes,
+            &format!(
+                "more than the last change point of `{}` ({}; change points {cps:?}), or move the changes inside the budget",
+                cfg.env,
+                past.last().copied().unwrap_or(0)
+            ),
+        ));
+    }
+    Ok(cps.into_iter().filter(|&c| c < cfg.episodes).collect())
+}
+
+/// Checks everything about running `cfg` into `out` without writing
+/// anything: the experiment and its methods' options, its change points
+/// against the budget, and what `out` already holds. Returns the change
+/// points that will be scored.
+pub fn check_experiment(reg: &Registry, cfg: &ExperimentConfig, out: &Path) -> Result<Vec<u64>> {
+    reg.check(cfg)?;
+    let cps = reached_change_points(cfg)?;
+    run::check_folder(reg, cfg, out)?;
+    Ok(cps)
+}
+
 /// Runs (or resumes) one experiment into `out` and writes its summary and
-/// report. Finished runs already in `out` are kept.
+/// report. Finished runs already in `out` are kept. Everything is checked
+/// before anything is written into `out` (which is locked for the call:
+/// a second writer is refused).
 pub fn run_experiment(
     reg: &Registry,
     cfg: &ExperimentConfig,
@@ -28,9 +62,9 @@ pub fn run_experiment(
 ) -> Result<Summary> {
     reg.check(cfg)?;
     let t0 = Instant::now();
-    std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
+    let _lock = FolderLock::acquire(out)?;
+    let cps = check_experiment(reg, cfg, out)?;
     write_atomic(&out.join("experiment.toml"), cfg.to_toml()?.as_bytes())?;
-    let cps = run::change_points(cfg)?;
     let results = run::run_all(reg, cfg, out, jobs, progress)?;
     let s = summarize(reg, cfg, &results, &cps, t0.elapsed().as_secs_f64());
     write_summary(out, &s)?;
@@ -47,7 +81,8 @@ pub fn rebuild_report(reg: &Registry, dir: &Path) -> Result<Summary> {
     })?;
     let cfg = ExperimentConfig::from_toml(&text)?;
     reg.check(&cfg)?;
-    let cps = run::change_points(&cfg)?;
+    let cps = reached_change_points(&cfg)?;
+    let _lock = FolderLock::acquire(dir)?;
     let mut results = Vec::new();
     for spec in reg.specs(&cfg)? {
         let mut runs = Vec::new();
@@ -119,6 +154,17 @@ fn notes(reg: &Registry, cfg: &ExperimentConfig) -> Vec<String> {
         "Budget: {} episodes per run, {} seed(s) (thesis: 1500 episodes, 10 seeds); PPO preset `{}`.",
         cfg.episodes, cfg.seeds, cfg.ppo.preset
     )];
+    if cfg.budget_cut {
+        if let Ok(all) = run::change_points(cfg) {
+            let cut: Vec<u64> = all.into_iter().filter(|&c| c >= cfg.episodes).collect();
+            if !cut.is_empty() {
+                n.push(format!(
+                    "The budget was cut to {} episodes, below the schedule: the change points {cut:?} were not reached and are not scored.",
+                    cfg.episodes
+                ));
+            }
+        }
+    }
     if cfg.velocity_noise > 0.0 {
         n.push(format!(
             "Gaussian noise sigma = {} on the velocities after each step.",

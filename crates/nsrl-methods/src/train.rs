@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{ExperimentError, Result};
 use crate::gradient::METRICS;
-use crate::run::folder::{write_atomic, EpisodeRow, RunLogs, RunRecord};
+use crate::run::folder::{write_atomic, EpisodeRow, FolderLock, RunLogs, RunRecord};
 
 /// The learners `nsrl train --algo` accepts.
 pub const ALGOS: [&str; 1] = ["ppo"];
@@ -178,6 +178,7 @@ pub struct Trainer {
     wall_before: f64,
     started: Instant,
     last: Option<UpdateStats>,
+    _lock: FolderLock,
 }
 
 impl Trainer {
@@ -185,6 +186,7 @@ impl Trainer {
     /// hold a run).
     pub fn create(spec: TrainSpec, dir: &Path) -> Result<Self> {
         spec.check()?;
+        let lock = FolderLock::acquire(dir)?;
         if dir.join("config.toml").exists() {
             return Err(AgentError::config(
                 "out",
@@ -211,10 +213,14 @@ impl Trainer {
             wall_before: 0.0,
             started: Instant::now(),
             last: None,
+            _lock: lock,
         })
     }
 
-    /// Resumes the run in `dir` from its last checkpoint.
+    /// Resumes the run in `dir` from its last checkpoint. A run killed
+    /// before its first checkpoint starts again from its seed: runs are
+    /// deterministic, so it regenerates the rows it had logged, which are
+    /// checked against the files and kept.
     pub fn resume(dir: &Path) -> Result<Self> {
         let cfg_path = dir.join("config.toml");
         let text = std::fs::read_to_string(&cfg_path).map_err(|_| AgentError::NotARun {
@@ -225,13 +231,26 @@ impl Trainer {
             AgentError::ConfigFile(format!("{}: {}", cfg_path.display(), e.message()))
         })?;
         spec.check()?;
+        let lock = FolderLock::acquire(dir)?;
         let ck = dir.join("checkpoint").join("state.safetensors");
         if !ck.exists() {
-            return Err(AgentError::NotARun {
-                dir: dir.display().to_string(),
-                why: "checkpoint/state.safetensors is missing".into(),
-            }
-            .into());
+            let (ppo, envs) = build(&spec)?;
+            std::fs::create_dir_all(dir.join("checkpoint"))
+                .map_err(|e| ExperimentError::io(dir, e))?;
+            let logs = RunLogs::open(dir, &metric_names())?;
+            return Ok(Trainer {
+                spec,
+                dir: dir.to_path_buf(),
+                ppo,
+                envs,
+                actions: Vec::new(),
+                logs,
+                recent: VecDeque::new(),
+                wall_before: 0.0,
+                started: Instant::now(),
+                last: None,
+                _lock: lock,
+            });
         }
         let (ppo, extra, tensors) = Ppo::load(&ck)?;
         if ppo.config() != &spec.ppo {
@@ -296,6 +315,7 @@ impl Trainer {
             wall_before,
             started: Instant::now(),
             last: None,
+            _lock: lock,
         })
     }
 

@@ -111,3 +111,37 @@ fn bad_specs_name_the_field() {
     assert!(e.to_string().contains("config.toml"), "{e}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn defect4_a_run_killed_before_its_first_checkpoint_resumes_keeping_its_rows() {
+    // Issue 16, defect 4: `nsrl train` killed before its first checkpoint
+    // left a folder that neither --resume nor a new run accepted.
+    nsrl_agents::single_threaded();
+    let steps = 512 * 6;
+    let (a, c) = (tmp("nock-a"), tmp("nock-c"));
+    let full = run(&a, steps);
+    let mut s = spec(steps);
+    s.checkpoint_every = 1000;
+    let mut t = Trainer::create(s.clone(), &c).unwrap();
+    for _ in 0..2 {
+        t.step().unwrap();
+    }
+    // While it runs, the folder is locked against a second writer.
+    let e = Trainer::resume(&c).err().unwrap().to_string();
+    assert!(e.contains("in use by pid"), "{e}");
+    drop(t);
+    assert!(!c.join("checkpoint/state.safetensors").exists());
+    let logged = logs(&c);
+    let mut t = Trainer::resume(&c).unwrap();
+    while !t.done() {
+        t.step().unwrap();
+    }
+    t.finish().unwrap();
+    // The same rows as a run that was never interrupted (checkpoint_every
+    // does not change the numbers), the ones logged before the kill kept.
+    assert_eq!(logs(&c), full);
+    assert!(logged.lines().count() > 3);
+    for d in [a, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -368,3 +368,128 @@ fn nsrl_detect_replays_exactly_what_a_darl_plus_run_detected() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn defect1_a_refused_run_leaves_the_folder_as_it_was() {
+    // Issue 16, defect 1: a run refused because the folder holds another
+    // experiment had already overwritten its experiment.toml.
+    let d = tmp("defect1");
+    let a = tiny_experiment(&d, "a", &["ppo"], 120);
+    let out = d.join("out");
+    let o = nsrl(&["run", a.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let exp = std::fs::read_to_string(out.join("experiment.toml")).unwrap();
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let b = d.join("b.toml");
+    let text = std::fs::read_to_string(&a).unwrap();
+    std::fs::write(&b, text.replace("tolerance = 25", "tolerance = 5")).unwrap();
+    let o = nsrl(&["run", b.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("different experiment") && e.trim().lines().count() == 1,
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("experiment.toml")).unwrap(),
+        exp
+    );
+    let o = nsrl(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The report is a's, unchanged but for the wall time it re-reads.
+    let again = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert_eq!(again, summary);
+    let o = nsrl(&["run", "--resume", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn defect2_two_processes_never_write_one_folder_together() {
+    // Issue 16, defect 2: two `nsrl run` on one folder both ran and tore
+    // each other's rows. Started together 20 times: one runs, the other is
+    // refused with the owner's pid (or, if it started after the first had
+    // finished, finds the runs done); every file stays whole.
+    let d = tmp("defect2");
+    let f = tiny_experiment(&d, "race", &["ppo"], 120);
+    for i in 0..20 {
+        let out = d.join(format!("out{i}"));
+        let start = || {
+            Command::new(env!("CARGO_BIN_EXE_nsrl"))
+                .args(["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()])
+                .env("RAYON_NUM_THREADS", "1")
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        };
+        let (p, q) = (start(), start());
+        let (p, q) = (p.wait_with_output().unwrap(), q.wait_with_output().unwrap());
+        let codes = [p.status.code(), q.status.code()];
+        assert!(codes.contains(&Some(0)), "round {i}: {codes:?}");
+        for o in [&p, &q] {
+            if o.status.code() == Some(2) {
+                let e = String::from_utf8_lossy(&o.stderr);
+                assert!(e.contains("in use by"), "round {i}: {e}");
+            } else {
+                assert_eq!(o.status.code(), Some(0), "round {i}");
+            }
+        }
+        let eps = lines(&out.join("cartpole__ppo__0/episodes.csv"));
+        assert_eq!(eps.len(), 121, "round {i}");
+        for (k, row) in eps[1..].iter().enumerate() {
+            assert_eq!(row.split(',').count(), 6, "round {i}: {row}");
+            assert_eq!(row.split(',').next(), Some(k.to_string().as_str()));
+        }
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn defect3_change_points_past_the_budget_are_never_silent() {
+    // Issue 16, defect 3: change points after the last episode counted as
+    // misses, silently (F1 1.00 → 0.80).
+    let d = tmp("defect3");
+    // In an experiment file: an error naming the budget and the changes.
+    let f = tiny_experiment(&d, "past", &["ppo"], 60);
+    let o = nsrl(&[
+        "run",
+        f.to_str().unwrap(),
+        "--out",
+        d.join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("episodes") && e.contains("[40, 80]"), "{e}");
+    assert!(!d.join("x").join("experiment.toml").exists());
+    // A preset cut short with --episodes: a warning, and only the reached
+    // change is scored (and the report says so).
+    let out = d.join("cut");
+    let o = nsrl(&[
+        "run",
+        "--preset",
+        "chapter3-cartpole",
+        "--episodes",
+        "520",
+        "--seeds",
+        "1",
+        "--methods",
+        "gem",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("warning") && e.contains("[1000]"), "{e}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["change_points"], serde_json::json!([500]));
+    // gem declares the true change at 500: F1 1 over the reached part.
+    assert_eq!(s["methods"][0]["f1"]["mean"].as_f64(), Some(1.0));
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("not reached and are not scored"),
+        "{report}"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}

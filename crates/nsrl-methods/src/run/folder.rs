@@ -87,6 +87,52 @@ pub struct RunRecord {
     pub extra: serde_json::Map<String, serde_json::Value>,
 }
 
+/// An advisory lock on a folder (`.nsrl.lock` in it, holding the owner's
+/// pid), held as long as the value lives: a second `nsrl run`, `nsrl
+/// report` or `nsrl train` on the same folder is refused with the owner's
+/// pid instead of interleaving its rows with the first one's. The operating
+/// system releases the lock when the process ends, however it ends.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: File,
+}
+
+impl FolderLock {
+    /// Creates `dir` if needed and locks it.
+    pub fn acquire(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
+        let path = dir.join(".nsrl.lock");
+        let io = |e| ExperimentError::io(&path, e);
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io)?;
+        match file.try_lock() {
+            Ok(()) => {
+                file.set_len(0).map_err(io)?;
+                write!(file, "{}", std::process::id()).map_err(io)?;
+                file.flush().map_err(io)?;
+                Ok(Self { _file: file })
+            }
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let pid = std::fs::read_to_string(&path).unwrap_or_default();
+                let by = match pid.trim() {
+                    "" => "another process".to_string(),
+                    p => format!("pid {p}"),
+                };
+                Err(ExperimentError::Busy {
+                    dir: dir.display().to_string(),
+                    by,
+                })
+            }
+            Err(std::fs::TryLockError::Error(e)) => Err(io(e)),
+        }
+    }
+}
+
 /// Writes `bytes` to `path` atomically (temp file in the same folder, then
 /// rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -284,6 +330,21 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_locked_folder_is_refused_with_its_owner() {
+        let dir = std::env::temp_dir().join(format!("nsrl-lock-{}", std::process::id()));
+        let first = FolderLock::acquire(&dir).unwrap();
+        let e = FolderLock::acquire(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("in use") && e.contains(&format!("pid {}", std::process::id())),
+            "{e}"
+        );
+        drop(first);
+        let again = FolderLock::acquire(&dir).unwrap();
+        drop(again);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn replay_checks_kept_rows_and_drops_a_torn_line() {

@@ -85,27 +85,80 @@ pub fn change_points(cfg: &ExperimentConfig) -> Result<Vec<u64>> {
     Ok(envs.envs()[0].change_points())
 }
 
+/// The fields of an experiment that only say which runs exist (or how its
+/// folder is named), not how any run runs.
+const WHICH_RUNS: [&str; 5] = ["name", "seeds", "first_seed", "methods", "method"];
+
+/// `t` without [`WHICH_RUNS`] (at its top, or under `experiment`).
+fn strip_which_runs(t: &str) -> Option<toml::Table> {
+    let mut v: toml::Table = toml::from_str(t).ok()?;
+    let target = match v.get_mut("experiment") {
+        Some(toml::Value::Table(e)) => e,
+        _ => &mut v,
+    };
+    for k in WHICH_RUNS {
+        target.remove(k);
+    }
+    Some(v)
+}
+
 /// Checks that a run folder's `config.toml` describes the run about to be
-/// kept or resumed: everything but the experiment's name, seed count and
-/// method list (which only say which other runs exist) must be equal.
+/// kept or resumed: everything but the experiment's name, seeds and method
+/// list (which only say which other runs exist) must be equal; the run's
+/// own method options are compared through its resolved settings.
 fn same_run_config(path: &Path, new_text: &str) -> Result<()> {
     let old = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
-    let strip = |t: &str| -> Option<toml::Table> {
-        let mut v: toml::Table = toml::from_str(t).ok()?;
-        if let Some(toml::Value::Table(e)) = v.get_mut("experiment") {
-            for k in ["name", "seeds", "methods"] {
-                e.remove(k);
-            }
-        }
-        Some(v)
-    };
-    match (strip(&old), strip(new_text)) {
+    match (strip_which_runs(&old), strip_which_runs(new_text)) {
         (Some(a), Some(b)) if a == b => Ok(()),
         _ => Err(ExperimentError::Resume(format!(
             "{} was made with a different configuration than this experiment's; use another --out folder",
             path.display()
         ))),
     }
+}
+
+/// The text of a run's `config.toml`.
+fn resolved_text(cfg: &ExperimentConfig, spec: MethodSpec<'_>, seed: u64) -> Result<String> {
+    let def = spec.def;
+    let resolved = ResolvedRun {
+        method: spec.label(),
+        seed,
+        experiment: cfg,
+        resolved: def.resolved(cfg, &cfg.options(def.options_key()))?,
+    };
+    toml::to_string(&resolved).map_err(|e| ExperimentError::Invalid(e.to_string()))
+}
+
+/// Checks, before anything is written, that `out` can take `cfg`'s runs: an
+/// `experiment.toml` there describes the same experiment (up to which runs
+/// exist), and every run folder already there was made by the same run.
+pub fn check_folder(reg: &Registry, cfg: &ExperimentConfig, out: &Path) -> Result<()> {
+    let exp = out.join("experiment.toml");
+    if exp.exists() {
+        let old = std::fs::read_to_string(&exp).map_err(|e| ExperimentError::io(&exp, e))?;
+        let same = match (strip_which_runs(&old), strip_which_runs(&cfg.to_toml()?)) {
+            (Some(a), Some(b)) => a == b,
+            _ => false,
+        };
+        if !same {
+            return Err(ExperimentError::Resume(format!(
+                "{} holds a different experiment; use another --out folder (or --resume {} to finish that one)",
+                out.display(),
+                out.display()
+            )));
+        }
+    }
+    for spec in reg.specs(cfg)? {
+        for seed in cfg.seed_list() {
+            let p = out
+                .join(run_dir_name(&cfg.env, &spec.label(), seed))
+                .join("config.toml");
+            if p.exists() {
+                same_run_config(&p, &resolved_text(cfg, spec, seed)?)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Runs (or resumes) one method with one seed in `dir`; returns its result.
@@ -120,13 +173,7 @@ pub fn run_one(
     let label = spec.label();
     let options = cfg.options(def.options_key());
     std::fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
-    let resolved = ResolvedRun {
-        method: label.clone(),
-        seed,
-        experiment: cfg,
-        resolved: def.resolved(cfg, &options)?,
-    };
-    let text = toml::to_string(&resolved).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
+    let text = resolved_text(cfg, spec, seed)?;
     let cfg_path = dir.join("config.toml");
     if cfg_path.exists() {
         same_run_config(&cfg_path, &text)?;

@@ -144,6 +144,21 @@ fn apply(
     }
     if let Some(e) = a.episodes {
         cfg.episodes = e;
+        if from_preset {
+            // A shorter budget for a preset is a quick look, not an error:
+            // changes it does not reach are not scored (and the report says so).
+            let cut: Vec<u64> = nsrl_methods::run::change_points(cfg)?
+                .into_iter()
+                .filter(|&c| c >= e)
+                .collect();
+            if !cut.is_empty() {
+                cfg.budget_cut = true;
+                eprintln!(
+                    "warning: {}: --episodes {e} ends before the change points {cut:?}; they are not scored",
+                    cfg.name
+                );
+            }
+        }
     }
     if let Some(ms) = &a.methods {
         for m in ms {
@@ -243,6 +258,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             (Some(o), true) => o.join(&cfg.name),
             (None, _) => PathBuf::from("runs").join(&cfg.name),
         };
+        experiment::check_experiment(&reg, &cfg, &out)?;
         let runs = cfg.methods.len() * cfg.seeds;
         let est = reg
             .specs(&cfg)?

@@ -188,6 +188,14 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         s.steps_per_s,
         s.wall_s
     );
+    if spec.episodes > 0 && s.episodes > spec.episodes {
+        println!(
+            "note: {} episodes were asked for; the budget is checked after each rollout of {} steps, so the last one finished {} more (all logged)",
+            spec.episodes,
+            spec.ppo.n_steps * spec.ppo.n_envs,
+            s.episodes - spec.episodes
+        );
+    }
     Ok(())
 }
 

@@ -7,10 +7,17 @@
 //! against the learner's loss gradient on each stored memory
 //! ([`nsrl_agents::adapters::gem::gem_project`], margin = GEM's
 //! `memory_strength`).
+//!
+//! When the dual QP cannot be solved (the solver stops at its iteration
+//! limit, or reports the problem infeasible), the minibatch keeps its own
+//! gradient, as DARL's adapter does; such minibatches are counted
+//! (`fallback` in `run.json`) and the first is logged as a warning. Before
+//! this a single unsolved QP ended the whole experiment.
 
 use std::collections::BTreeMap;
 
 use nsrl_agents::adapters::gem::{gem_project, GEM_RIDGE};
+use nsrl_agents::adapters::AdapterError;
 use nsrl_agents::hook::{GradContext, UpdateHook};
 use nsrl_agents::learner::Learner;
 use nsrl_agents::rollout::Minibatch;
@@ -68,7 +75,31 @@ pub struct GemAdapter {
     memory_size: usize,
     rng: ChaCha8Rng,
     projected: u64,
+    fallback: u64,
     changes: u64,
+}
+
+/// What a GEM step did with one minibatch gradient.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GemStep {
+    /// Every constraint held: the gradient is kept.
+    Kept,
+    /// Projected: the new gradient.
+    Projected(Vec<f32>),
+    /// The QP was not solved: the gradient is kept (the solver's message).
+    Fallback(String),
+}
+
+/// GEM's projection of `g` against the stored gradients, falling back to
+/// `g` when the QP solver fails; other errors (lengths, non-finite `g`) are
+/// errors.
+pub fn gem_step(g: &[f32], memories: &[&[f32]], margin: f64) -> Result<GemStep, AdapterError> {
+    match gem_project(g, memories, margin, GEM_RIDGE) {
+        Ok(p) if p.projected => Ok(GemStep::Projected(p.grad)),
+        Ok(_) => Ok(GemStep::Kept),
+        Err(AdapterError::Solver(m)) => Ok(GemStep::Fallback(m)),
+        Err(e) => Err(e),
+    }
 }
 
 impl GemAdapter {
@@ -82,6 +113,7 @@ impl GemAdapter {
             memory_size: o.memory_size,
             rng,
             projected: 0,
+            fallback: 0,
             changes: 0,
         }
     }
@@ -97,11 +129,23 @@ impl UpdateHook for GemAdapter {
             grads.push(ctx.loss.loss_and_grad(ctx.params, m)?.grad);
         }
         let refs: Vec<&[f32]> = grads.iter().map(|g| g.as_slice()).collect();
-        let p = gem_project(ctx.grad, &refs, self.margin, GEM_RIDGE)
-            .map_err(|e| nsrl_agents::AgentError::Hook(e.to_string()))?;
-        if p.projected {
-            self.projected += 1;
-            ctx.grad.copy_from_slice(&p.grad);
+        match gem_step(ctx.grad, &refs, self.margin)
+            .map_err(|e| nsrl_agents::AgentError::Hook(e.to_string()))?
+        {
+            GemStep::Kept => {}
+            GemStep::Projected(g) => {
+                self.projected += 1;
+                ctx.grad.copy_from_slice(&g);
+            }
+            GemStep::Fallback(why) => {
+                if self.fallback == 0 {
+                    tracing::warn!(
+                        "gem: {why} at optimizer step {}; this minibatch keeps its own gradient (counted as `fallback`)",
+                        ctx.step
+                    );
+                }
+                self.fallback += 1;
+            }
         }
         Ok(())
     }
@@ -126,6 +170,7 @@ impl Adapter for GemAdapter {
         BTreeMap::from([
             ("changes".to_string(), self.changes),
             ("projected".to_string(), self.projected),
+            ("fallback".to_string(), self.fallback),
         ])
     }
 }
@@ -154,5 +199,33 @@ impl GradientMethodDef for Gem {
     }
     fn est_run_s(&self) -> f64 {
         35.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defect6_an_unsolved_gem_qp_keeps_the_gradient_instead_of_ending_the_run() {
+        // Issue 16, defect 6: `GEM dual QP: MaxIterations` ended a whole
+        // experiment. A memory gradient that makes the QP unsolvable (a NaN
+        // entry: the solver cannot converge on it) now keeps g.
+        let g = [1.0f32, -1.0];
+        let bad = [f32::NAN, 1.0];
+        match gem_step(&g, &[&bad], 0.5).unwrap() {
+            GemStep::Fallback(m) => assert!(m.contains("GEM"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+        // A solvable one still projects, and a satisfied one keeps g.
+        let m = [-1.0f32, 0.0];
+        assert!(matches!(
+            gem_step(&g, &[&m], 0.0).unwrap(),
+            GemStep::Projected(_)
+        ));
+        let ok = [1.0f32, 0.0];
+        assert_eq!(gem_step(&g, &[&ok], 0.0).unwrap(), GemStep::Kept);
+        // Bad input is still an error.
+        assert!(gem_step(&[f32::NAN, 0.0], &[&ok], 0.0).is_err());
     }
 }
