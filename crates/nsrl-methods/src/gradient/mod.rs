@@ -182,11 +182,6 @@ impl GradientMethod {
             previous: None,
         }
     }
-
-    /// The learner.
-    pub fn learner(&self) -> &dyn Learner {
-        self.learner.as_ref()
-    }
 }
 
 impl Method for GradientMethod {

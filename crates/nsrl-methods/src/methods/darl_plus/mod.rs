@@ -223,9 +223,9 @@ impl ChangeDetector for DarlPlusDetector {
                 })
                 .collect();
             if let Some(log) = self.log.as_mut() {
-                for t in &tr {
+                for t in ep.transitions() {
                     let mut row = ep.index.to_string();
-                    for v in t.s.iter().chain(&t.a).chain(&t.s_next) {
+                    for v in t {
                         row.push_str(&format!(",{v}"));
                     }
                     log.row(&row)?;
