@@ -62,6 +62,7 @@
 pub mod decision;
 pub mod detectors;
 pub mod error;
+pub mod limits;
 pub mod registry;
 pub mod stats;
 mod util;

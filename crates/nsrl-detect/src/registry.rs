@@ -149,11 +149,50 @@ pub fn list_detectors() -> Vec<DetectorInfo> {
     ]
 }
 
-/// Parses `k=v` pairs into an options map. Values: `true`/`false`, `null`,
-/// integers, decimals, otherwise strings (e.g. `rule=f-test`).
+/// Splits one `--set` argument into its `k=v` pairs: `a=1,b=2` is two
+/// pairs. A comma starts a new pair only when what follows it looks like
+/// `key=` (a letter or `_`, then letters, digits or `_`, then `=`), so a
+/// value that itself holds commas (`k=a,b`) stays whole.
+pub fn split_pairs(arg: &str) -> Vec<&str> {
+    let starts_pair = |rest: &str| {
+        let key_len = rest
+            .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+            .unwrap_or(rest.len());
+        key_len > 0
+            && rest[..1]
+                .chars()
+                .all(|c| c.is_ascii_alphabetic() || c == '_')
+            && rest[key_len..].trim_start().starts_with('=')
+    };
+    let mut out = Vec::new();
+    let mut start = 0;
+    for (i, _) in arg.match_indices(',') {
+        if starts_pair(arg[i + 1..].trim_start()) {
+            out.push(&arg[start..i]);
+            start = i + 1;
+        }
+    }
+    out.push(&arg[start..]);
+    out
+}
+
+/// The most `k=v` options accepted in one call (every detector has fewer).
+pub const MAX_OPTIONS: usize = 1_000;
+
+/// Parses `k=v` pairs into an options map; each argument may hold several
+/// comma-separated pairs (`state_dim=4,action_dim=1`, see [`split_pairs`]).
+/// Values: `true`/`false`, `null`, integers, decimals, otherwise strings
+/// (e.g. `rule=f-test`). A key given twice keeps its last value.
 pub fn parse_options(pairs: &[String]) -> Result<Map<String, Value>> {
     let mut m = Map::new();
-    for p in pairs {
+    let split: Vec<&str> = pairs.iter().flat_map(|p| split_pairs(p)).collect();
+    if split.len() > MAX_OPTIONS {
+        return Err(DetectError::Input(format!(
+            "{} options given; at most {MAX_OPTIONS} are accepted",
+            split.len()
+        )));
+    }
+    for p in split {
         let Some((k, v)) = p.split_once('=') else {
             return Err(DetectError::Input(format!(
                 "option `{p}` is not of the form key=value"
@@ -171,6 +210,8 @@ pub fn parse_options(pairs: &[String]) -> Result<Map<String, Value>> {
             Value::Null
         } else if let Ok(i) = v.parse::<i64>() {
             Value::from(i)
+        } else if let Ok(u) = v.parse::<u64>() {
+            Value::from(u)
         } else if let Ok(f) = v.parse::<f64>() {
             serde_json::Number::from_f64(f)
                 .map(Value::Number)
@@ -185,11 +226,51 @@ pub fn parse_options(pairs: &[String]) -> Result<Map<String, Value>> {
     Ok(m)
 }
 
-fn config<C: serde::de::DeserializeOwned>(id: &str, options: &Map<String, Value>) -> Result<C> {
-    serde_json::from_value(Value::Object(options.clone())).map_err(|e| DetectError::Option {
-        id: id.to_string(),
-        message: e.to_string(),
+fn config<C: serde::de::DeserializeOwned + Serialize + Default>(
+    id: &str,
+    options: &Map<String, Value>,
+) -> Result<C> {
+    serde_json::from_value(Value::Object(options.clone())).map_err(|e| {
+        // Name the option: the first one that fails on its own, with the
+        // type its default has (serde's message alone names neither).
+        let defaults = serde_json::to_value(C::default()).unwrap_or(Value::Null);
+        for (k, v) in options {
+            let one: Map<String, Value> = [(k.clone(), v.clone())].into_iter().collect();
+            if let Err(e1) = serde_json::from_value::<C>(Value::Object(one)) {
+                let msg = e1.to_string();
+                let expected = match defaults.get(k) {
+                    Some(d) => format!(" (allowed: {}; default {d})", json_type(d)),
+                    None => String::new(),
+                };
+                let message = if msg.contains(&format!("`{k}`")) {
+                    format!("{msg}{expected}")
+                } else {
+                    format!("option `{k}` = {v}: {msg}{expected}")
+                };
+                return DetectError::Option {
+                    id: id.to_string(),
+                    message,
+                };
+            }
+        }
+        DetectError::Option {
+            id: id.to_string(),
+            message: e.to_string(),
+        }
     })
+}
+
+/// The type of a default value, in words.
+fn json_type(v: &Value) -> &'static str {
+    match v {
+        Value::Bool(_) => "true or false",
+        Value::Number(n) if n.is_u64() => "a non-negative integer",
+        Value::Number(n) if n.is_i64() => "an integer",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a name",
+        Value::Null => "a number or null",
+        _ => "a value",
+    }
 }
 
 /// Builds detector `id` with `options` (missing ones take their defaults)
@@ -315,5 +396,31 @@ mod tests {
             .to_string();
         assert!(e.contains("invalid type"), "{e}");
         assert!(parse_options(&["novalue".into()]).is_err());
+        // Issue 16: type errors name the option and the expected type.
+        let e = build_detector("cusum", &parse_options(&["h=abc".into()]).unwrap(), 0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`h`") && e.contains("allowed: a number"), "{e}");
+        let e = build_detector("mmd", &parse_options(&["window=-3".into()]).unwrap(), 0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`window`") && e.contains("non-negative integer"),
+            "{e}"
+        );
+    }
+
+    /// Issue 16: the README's `--set state_dim=4,action_dim=1` is two options.
+    #[test]
+    fn comma_separated_pairs_in_one_set() {
+        let m = parse_options(&["state_dim=4,action_dim=1".into()]).unwrap();
+        assert_eq!(m["state_dim"], 4);
+        assert_eq!(m["action_dim"], 1);
+        assert_eq!(split_pairs("a=1, b_2=x"), vec!["a=1", " b_2=x"]);
+        // A comma not followed by `key=` stays in the value.
+        assert_eq!(split_pairs("k=a,b,c=1"), vec!["k=a,b", "c=1"]);
+        assert_eq!(split_pairs("k=1,2"), vec!["k=1,2"]);
+        let d = build_detector("dynamics-residual", &m, 0).unwrap();
+        assert_eq!(d.width(), Some(9));
     }
 }

@@ -50,7 +50,10 @@ pub struct DetectionScore {
 }
 
 /// Scores `detections` against `truth` with the window [c − pre, c + tol].
-/// Inputs need not be sorted.
+/// Inputs need not be sorted. Window bounds and delays saturate at the i64
+/// range (issue 16: `tol = i64::MAX` overflowed), so any `pre`, `tol` and
+/// times are accepted; a negative `pre` or `tol` narrows the window from
+/// that side (callers that refuse them check before).
 pub fn score(detections: &[i64], truth: &[i64], pre: i64, tol: i64) -> DetectionScore {
     let mut det = detections.to_vec();
     det.sort_unstable();
@@ -59,9 +62,9 @@ pub fn score(detections: &[i64], truth: &[i64], pre: i64, tol: i64) -> Detection
     let mut used = vec![false; det.len()];
     let mut matched = Vec::new();
     for &c in &tr {
-        if let Some(i) =
-            (0..det.len()).find(|&i| !used[i] && det[i] >= c - pre && det[i] <= c + tol)
-        {
+        if let Some(i) = (0..det.len()).find(|&i| {
+            !used[i] && det[i] >= c.saturating_sub(pre) && det[i] <= c.saturating_add(tol)
+        }) {
             used[i] = true;
             matched.push((c, det[i]));
         }
@@ -70,12 +73,13 @@ pub fn score(detections: &[i64], truth: &[i64], pre: i64, tol: i64) -> Detection
     let fp = det.len() - tp;
     let fnn = tr.len() - tp;
     let nan_div = |a: f64, b: f64| if b == 0.0 { f64::NAN } else { a / b };
-    let delays: Vec<i64> = matched.iter().map(|(c, d)| d - c).collect();
+    let delays: Vec<i64> = matched.iter().map(|(c, d)| d.saturating_sub(*c)).collect();
+    let delay_sum: i128 = delays.iter().map(|&d| i128::from(d)).sum();
     DetectionScore {
         precision: nan_div(tp as f64, det.len() as f64),
         recall: nan_div(tp as f64, tr.len() as f64),
         f1: nan_div(2.0 * tp as f64, (2 * tp + fp + fnn) as f64),
-        mean_delay: nan_div(delays.iter().sum::<i64>() as f64, delays.len() as f64),
+        mean_delay: nan_div(delay_sum as f64, delays.len() as f64),
         delays,
         false_alarms: fp,
         true_positives: tp,
@@ -113,6 +117,20 @@ mod tests {
         assert_eq!(s.false_alarms, 1);
         let s = score(&[525, 1000], &[500, 1003], 3, 25);
         assert_eq!(s.delays, vec![25, -3]);
+    }
+
+    /// Issue 16: `nsrl eval f1 --tolerance 9223372036854775807` overflowed.
+    #[test]
+    fn extreme_tolerances_and_times_saturate() {
+        let s = score(&[i64::MAX, i64::MIN], &[0, i64::MIN], i64::MAX, i64::MAX);
+        assert_eq!(s.true_positives, 2);
+        assert_eq!(s.matched, vec![(i64::MIN, i64::MIN), (0, i64::MAX)]);
+        assert_eq!(s.delays, vec![0, i64::MAX]);
+        assert!((s.mean_delay - i64::MAX as f64 / 2.0).abs() < 1e3);
+        let s = score(&[0], &[i64::MAX], i64::MAX, 0);
+        assert_eq!(s.delays, vec![-i64::MAX]);
+        let s = score(&[5], &[i64::MAX], 0, i64::MAX);
+        assert_eq!(s.true_positives, 0);
     }
 
     #[test]

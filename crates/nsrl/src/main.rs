@@ -73,7 +73,35 @@ fn main() {
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
+    // Command-line errors are one line (no usage block), exit code 2; help
+    // and version print as clap does.
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind::*;
+            if matches!(
+                e.kind(),
+                DisplayHelp | DisplayVersion | DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                e.exit();
+            }
+            let text = e.render().to_string();
+            // The error's own lines (up to the blank line before the usage
+            // block), joined: "error: ... not provided: --input <INPUT>".
+            let parts: Vec<&str> = text
+                .lines()
+                .skip_while(|l| l.trim().is_empty())
+                .take_while(|l| !l.trim().is_empty() && !l.starts_with("Usage:"))
+                .map(str::trim)
+                .collect();
+            if parts.is_empty() {
+                eprintln!("error: bad command line");
+            } else {
+                eprintln!("{}", parts.join(" "));
+            }
+            std::process::exit(2);
+        }
+    };
     let result = match cli.command {
         Command::Env(c) => cmd::env::run(c),
         Command::Train(a) => cmd::train::run(a),
@@ -85,6 +113,10 @@ fn main() {
         Command::Bench(c) => cmd::bench::run(c),
     };
     if let Err(e) = result {
+        // A closed stdout that surfaced as an error (`| head`): end quietly.
+        if cmd::is_broken_pipe(&e) {
+            std::process::exit(0);
+        }
         eprintln!("error: {e:#}");
         std::process::exit(2);
     }

@@ -346,3 +346,246 @@ fn bench_detect_quick_runs() {
     assert!(out.len() >= 10);
     assert!(out.iter().all(|v| v["seconds"].as_f64().unwrap() > 0.0));
 }
+
+/// Issue 16, defect 5: `stat wasserstein` and `detect --detector
+/// behaviour-w1` on 1e155 exited 101 (a panic in ot.rs).
+#[test]
+fn defect5_large_finite_values_do_not_panic_ot() {
+    let d = dir("defect5");
+    let a = write(&d, "a.csv", "1e155\n0\n");
+    let b = write(&d, "b.csv", "0\n1\n");
+    let v = &json_lines(&nsrl(&["stat", "wasserstein", "--a", &a, "--b", &b]))[0];
+    let w = v["statistic"].as_f64().unwrap();
+    assert!((w / 5e154 - 1.0).abs() < 1e-12, "{w}");
+    // Beyond the f64 range: one line, exit 2, the cause named.
+    let c = write(&d, "c.csv", "1e308\n");
+    let e = write(&d, "e.csv", "-1e308\n");
+    fails_with(
+        &nsrl(&["stat", "wasserstein", "--a", &c, "--b", &e]),
+        "outside the f64 range",
+    );
+    // Through the detector: updates of embeddings with huge values.
+    let mut rows = String::new();
+    for u in 0..6 {
+        for i in 0..4 {
+            let z = if u >= 3 { 1e300 } else { i as f64 * 1e-310 };
+            rows.push_str(&format!("{u},{z},{}\n", -z));
+        }
+    }
+    let input = write(&d, "emb.csv", &rows);
+    let o = nsrl(&["detect", "--detector", "behaviour-w1", "--input", &input]);
+    assert!(
+        o.status.code() == Some(0) || o.status.code() == Some(2),
+        "{o:?}"
+    );
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("panicked"));
+}
+
+/// Issue 16: the README's `--set state_dim=4,action_dim=1` was rejected;
+/// `--set` type errors now name the option and the allowed type.
+#[test]
+fn robust_set_accepts_comma_separated_pairs_and_names_type_errors() {
+    let d = dir("set_pairs");
+    let mut rows = String::new();
+    for e in 0..3 {
+        for t in 0..5 {
+            let s = e as f64 + t as f64 * 0.1;
+            rows.push_str(&format!("{e},{s},0,0,0,1,{},0,0,0\n", s + 0.1));
+        }
+    }
+    let input = write(&d, "transitions.csv", &rows);
+    let v = json_lines(&nsrl(&[
+        "detect",
+        "--detector",
+        "dynamics-residual",
+        "--set",
+        "state_dim=4,action_dim=1",
+        "--input",
+        &input,
+    ]));
+    assert_eq!(v.last().unwrap()["summary"], true);
+    fails_with(
+        &nsrl(&[
+            "detect",
+            "--detector",
+            "cusum",
+            "--set",
+            "h=abc",
+            "--input",
+            &input,
+        ]),
+        "`h`",
+    );
+    fails_with(
+        &nsrl(&[
+            "detect",
+            "--detector",
+            "cusum",
+            "--set",
+            "h=abc",
+            "--input",
+            &input,
+        ]),
+        "allowed: a number",
+    );
+    fails_with(
+        &nsrl(&[
+            "detect",
+            "--detector",
+            "mmd",
+            "--set",
+            "permutations=100000000",
+            "--input",
+            &input,
+        ]),
+        "MAX_PERMUTATIONS",
+    );
+}
+
+/// Issue 16: tolerances near i64::MAX overflowed; negative ones and bad
+/// integers are one line naming the option.
+#[test]
+fn robust_extreme_tolerances_saturate() {
+    let v = &json_lines(&nsrl(&[
+        "eval",
+        "f1",
+        "--detections",
+        "9223372036854775807,1",
+        "--truth",
+        "0",
+        "--tolerance",
+        "9223372036854775807",
+        "--pre",
+        "9223372036854775807",
+    ]))[0];
+    assert_eq!(v["true_positives"], 1);
+    fails_with(
+        &nsrl(&[
+            "eval",
+            "f1",
+            "--detections",
+            "1",
+            "--truth",
+            "0",
+            "--tolerance",
+            "-1",
+        ]),
+        "--tolerance",
+    );
+    let d = dir("tol");
+    let input = write(&d, "x.csv", "1\n2\n3\n");
+    let o = nsrl(&[
+        "detect",
+        "--detector",
+        "cusum",
+        "--input",
+        &input,
+        "--truth",
+        "1",
+        "--tolerance",
+        "9223372036854775807",
+        "--pre",
+        "9223372036854775807",
+    ]);
+    assert_eq!(json_lines(&o).last().unwrap()["summary"], true);
+    fails_with(
+        &nsrl(&[
+            "detect",
+            "--detector",
+            "cusum",
+            "--input",
+            &input,
+            "--pre",
+            "-2",
+        ]),
+        "--pre",
+    );
+    fails_with(
+        &nsrl(&[
+            "detect",
+            "--detector",
+            "cusum",
+            "--input",
+            &input,
+            "--tolerance",
+            "x",
+        ]),
+        "--tolerance",
+    );
+}
+
+/// Issue 16: malformed, huge-shaped CSV files and non-UTF-8 paths are one
+/// clear line.
+#[test]
+fn robust_bad_csv_and_paths_are_one_line() {
+    let d = dir("badcsv");
+    let wide = write(
+        &d,
+        "wide.csv",
+        &format!("{}\n", vec!["1"; 10_001].join(",")),
+    );
+    fails_with(
+        &nsrl(&["detect", "--detector", "cusum", "--input", &wide]),
+        "at most 10000",
+    );
+    let ragged = write(&d, "ragged.csv", "1,2\n3\n");
+    fails_with(
+        &nsrl(&["detect", "--detector", "cusum", "--input", &ragged]),
+        "line 2",
+    );
+    let bad = write(&d, "bad.csv", "1\n\"unterminated\n");
+    let o = nsrl(&["detect", "--detector", "cusum", "--input", &bad]);
+    assert_eq!(o.status.code(), Some(2));
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let p = std::ffi::OsStr::from_bytes(b"/nonexistent/\xff.csv");
+        let o = Command::new(env!("CARGO_BIN_EXE_nsrl"))
+            .args(["detect", "--detector", "cusum", "--input"])
+            .arg(p)
+            .output()
+            .unwrap();
+        fails_with(&o, "cannot read");
+        let o = Command::new(env!("CARGO_BIN_EXE_nsrl"))
+            .args(["stat", "welch", "--b", "x.csv", "--a"])
+            .arg(p)
+            .output()
+            .unwrap();
+        fails_with(&o, "cannot read");
+    }
+}
+
+/// Issue 16: output never panics: a pipe closed early ends the program
+/// quietly (exit 0), a full disk is one line and exit 2.
+#[test]
+fn robust_closed_or_full_stdout_does_not_panic() {
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_nsrl"))
+        .args(["detect", "--list"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes away before any write
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        matches!(o.status.code(), Some(0) | None),
+        "{:?} {err}",
+        o.status
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    #[cfg(target_os = "linux")]
+    {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_nsrl"))
+            .args(["detect", "--list"])
+            .stdout(full)
+            .output()
+            .unwrap();
+        fails_with(&o, "cannot write to stdout");
+    }
+}

@@ -59,6 +59,32 @@ impl Default for AdwinConfig {
 impl AdwinConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            (
+                "clock",
+                self.clock,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "max_buckets",
+                self.max_buckets,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "min_window_length",
+                self.min_window_length,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "grace_period",
+                self.grace_period,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+        ])?;
         if !(self.delta > 0.0 && self.delta < 1.0) {
             return Err(bad("delta", self.delta, "a number in (0, 1)"));
         }

@@ -194,6 +194,26 @@ impl Default for BehaviourW1Config {
 impl BehaviourW1Config {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            (
+                "permutations",
+                self.permutations,
+                crate::limits::MAX_PERMUTATIONS,
+                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
+            ),
+            (
+                "history",
+                self.history,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "refractory",
+                self.refractory,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+        ])?;
         if self.permutations < 1 {
             return Err(bad("permutations", self.permutations, "an integer >= 1"));
         }

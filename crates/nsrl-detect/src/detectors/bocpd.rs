@@ -102,6 +102,26 @@ impl Default for BocpdConfig {
 impl BocpdConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            (
+                "max_run_length",
+                self.max_run_length,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "min_drop",
+                self.min_drop,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "window",
+                self.window,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+        ])?;
         if !(self.lambda > 1.0 && self.lambda.is_finite()) {
             return Err(bad("lambda", self.lambda, "a finite number > 1"));
         }

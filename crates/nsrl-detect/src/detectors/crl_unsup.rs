@@ -53,6 +53,20 @@ impl Default for CrlUnsupConfig {
 impl CrlUnsupConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            (
+                "short",
+                self.short,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "long",
+                self.long,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+        ])?;
         if self.short < 1 {
             return Err(bad("short", self.short, "an integer >= 1 and < long"));
         }

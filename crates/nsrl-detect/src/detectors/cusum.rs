@@ -52,6 +52,12 @@ impl Default for CusumConfig {
 impl CusumConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[(
+            "warmup",
+            self.warmup,
+            crate::limits::MAX_WINDOW,
+            "an integer <= 1000000 (limits::MAX_WINDOW)",
+        )])?;
         if self.warmup < 2 {
             return Err(bad("warmup", self.warmup, "an integer >= 2"));
         }

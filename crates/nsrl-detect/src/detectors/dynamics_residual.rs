@@ -319,6 +319,39 @@ impl Default for DynamicsResidualConfig {
 impl DynamicsResidualConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            (
+                "state_dim",
+                self.state_dim,
+                crate::limits::MAX_DIM,
+                "an integer <= 10000 (limits::MAX_DIM)",
+            ),
+            (
+                "action_dim",
+                self.action_dim,
+                crate::limits::MAX_DIM,
+                "an integer <= 10000 (limits::MAX_DIM)",
+            ),
+            ("confirm", self.confirm, 100, "an integer in 1..=100"),
+            (
+                "min_transitions",
+                self.min_transitions,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "min_episodes",
+                self.min_episodes,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "max_reference_episodes",
+                self.max_reference_episodes,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+        ])?;
         if self.action_dim < 1 {
             return Err(bad("action_dim", self.action_dim, "an integer >= 1"));
         }

@@ -75,6 +75,21 @@ impl Default for EpisodicMmdConfig {
 impl EpisodicMmdConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            ("window", self.window, 1000, "an integer in 1..=1000"),
+            (
+                "max_per_side",
+                self.max_per_side,
+                crate::limits::MAX_TEST_WINDOW,
+                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
+            ),
+            (
+                "permutations",
+                self.permutations,
+                crate::limits::MAX_PERMUTATIONS,
+                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
+            ),
+        ])?;
         if self.window < 1 {
             return Err(bad("window", self.window, "an integer >= 1"));
         }

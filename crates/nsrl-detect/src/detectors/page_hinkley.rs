@@ -84,6 +84,12 @@ impl PageHinkleyConfig {
 
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[(
+            "min_instances",
+            self.min_instances,
+            crate::limits::MAX_WINDOW,
+            "an integer <= 1000000 (limits::MAX_WINDOW)",
+        )])?;
         if self.min_instances < 1 {
             return Err(bad("min_instances", self.min_instances, "an integer >= 1"));
         }

@@ -59,6 +59,32 @@ impl Default for PermKlConfig {
 impl PermKlConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            (
+                "window",
+                self.window,
+                crate::limits::MAX_TEST_WINDOW,
+                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
+            ),
+            (
+                "k",
+                self.k,
+                crate::limits::MAX_TEST_WINDOW,
+                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
+            ),
+            (
+                "stride",
+                self.stride,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "permutations",
+                self.permutations,
+                crate::limits::MAX_PERMUTATIONS,
+                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
+            ),
+        ])?;
         if self.k < 1 {
             return Err(bad("k", self.k, "an integer >= 1"));
         }

@@ -75,6 +75,12 @@ impl Default for PolicyDistanceConfig {
 impl PolicyDistanceConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[(
+            "window",
+            self.window,
+            crate::limits::MAX_WINDOW,
+            "an integer <= 1000000 (limits::MAX_WINDOW)",
+        )])?;
         if self.window < 2 {
             return Err(bad("window", self.window, "an integer >= 2"));
         }

@@ -63,6 +63,26 @@ impl Default for WmmdConfig {
 impl WmmdConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
+        crate::limits::at_most(&[
+            (
+                "window",
+                self.window,
+                crate::limits::MAX_TEST_WINDOW,
+                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
+            ),
+            (
+                "stride",
+                self.stride,
+                crate::limits::MAX_WINDOW,
+                "an integer <= 1000000 (limits::MAX_WINDOW)",
+            ),
+            (
+                "permutations",
+                self.permutations,
+                crate::limits::MAX_PERMUTATIONS,
+                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
+            ),
+        ])?;
         if !(self.decay > 0.0 && self.decay <= 1.0) {
             return Err(bad("decay", self.decay, "a number in (0, 1]"));
         }

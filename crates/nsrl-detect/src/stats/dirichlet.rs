@@ -122,9 +122,15 @@ fn seg_loglik(sum_log: &[f64], n: usize) -> f64 {
 /// The change statistic over compositions `y` (rows summing to 1, parts > 0)
 /// in the order given by `order` (indices into `y`): Z* and the split τ (the
 /// first segment is `order[..τ]`), each segment at least `min_seg` rows.
+/// (NaN, 0) when `y` is empty or ragged or `order` indexes outside it.
 pub fn change_statistic(y: &[Vec<f64>], order: &[usize], min_seg: usize) -> (f64, usize) {
     let n = order.len();
-    let k = y[0].len();
+    let Some(k) = y.first().map(Vec::len) else {
+        return (f64::NAN, 0);
+    };
+    if y.iter().any(|r| r.len() != k) || order.iter().any(|&i| i >= y.len()) {
+        return (f64::NAN, 0);
+    }
     let mut prefix = vec![0.0; (n + 1) * k];
     for (t, &i) in order.iter().enumerate() {
         for c in 0..k {
@@ -156,7 +162,14 @@ pub fn dirichlet_change(x: &[Vec<f64>], min_seg: usize) -> Result<(f64, usize)> 
             x.len()
         )));
     }
+    crate::util::check_rows("dirichlet change statistic", x, x[0].len())?;
     let y: Vec<Vec<f64>> = x.iter().map(|r| inverse_alr(r)).collect();
     let order: Vec<usize> = (0..y.len()).collect();
-    Ok(change_statistic(&y, &order, min_seg))
+    let (z, tau) = change_statistic(&y, &order, min_seg);
+    if z.is_nan() {
+        return Err(DetectError::Input(
+            "dirichlet change statistic: the rows map to compositions with parts that underflow to 0 (values too large in magnitude); rescale the input".into(),
+        ));
+    }
+    Ok((z, tau))
 }

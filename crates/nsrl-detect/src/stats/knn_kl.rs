@@ -22,7 +22,7 @@ fn kth(v: &mut [f64], k: usize) -> f64 {
 }
 
 /// The estimator on pooled rows `p`, sides `a` (the P sample) and `b`.
-fn estimate(p: &[&[f64]], a: &[usize], b: &[usize], k: usize, d: usize) -> f64 {
+fn estimate(p: &[Vec<f64>], a: &[usize], b: &[usize], k: usize, d: usize, floor: f64) -> f64 {
     let (n, m) = (a.len(), b.len());
     if n < k + 1 || m < k {
         return f64::NAN;
@@ -32,11 +32,15 @@ fn estimate(p: &[&[f64]], a: &[usize], b: &[usize], k: usize, d: usize) -> f64 {
     let mut s = 0.0;
     for &i in a {
         within.clear();
-        within.extend(a.iter().filter(|&&j| j != i).map(|&j| sq_dist(p[i], p[j])));
+        within.extend(
+            a.iter()
+                .filter(|&&j| j != i)
+                .map(|&j| sq_dist(&p[i], &p[j])),
+        );
         between.clear();
-        between.extend(b.iter().map(|&j| sq_dist(p[i], p[j])));
-        let rho = kth(&mut within, k).sqrt().max(FLOOR);
-        let nu = kth(&mut between, k).sqrt().max(FLOOR);
+        between.extend(b.iter().map(|&j| sq_dist(&p[i], &p[j])));
+        let rho = kth(&mut within, k).sqrt().max(floor);
+        let nu = kth(&mut between, k).sqrt().max(floor);
         s += (nu / rho).ln();
     }
     d as f64 * s / n as f64 + (m as f64 / (n as f64 - 1.0)).ln()
@@ -68,8 +72,18 @@ pub fn knn_kl_test(
             y.len()
         )));
     }
-    let pooled = crate::util::pooled(x, y);
+    let raw = crate::util::pooled(x, y);
+    crate::limits::check_pooled("knn-kl", raw.len(), crate::limits::MAX_PAIRWISE_ROWS)?;
+    // Distances on rows scaled by their largest magnitude (the estimate is a
+    // ratio of distances), the floor kept at 1e-12 in the input's units.
+    let s = crate::limits::max_abs(&raw);
+    let pooled = crate::limits::scaled(&raw, s);
+    let floor = if s > 0.0 {
+        (FLOOR / s).min(f64::MAX)
+    } else {
+        FLOOR
+    };
     permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
-        estimate(&pooled, a, b, k, d)
+        estimate(&pooled, a, b, k, d, floor)
     })
 }

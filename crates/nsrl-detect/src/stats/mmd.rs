@@ -42,19 +42,17 @@ pub struct MmdResult {
 }
 
 /// Median of the pairwise Euclidean distances (i < j) of `rows`; 1 when it
-/// is 0 or there are fewer than two rows.
+/// is 0, not finite, or there are fewer than two rows. Computed on the rows
+/// scaled by their largest magnitude, so values near ±1e308 or subnormal
+/// give the true median.
 pub fn median_heuristic(rows: &[&[f64]]) -> f64 {
-    let n = rows.len();
-    if n < 2 {
+    let s = crate::limits::max_abs(rows);
+    if !(s > 0.0 && s.is_finite()) {
         return 1.0;
     }
-    let mut d = Vec::with_capacity(n * (n - 1) / 2);
-    for i in 0..n {
-        for j in i + 1..n {
-            d.push(sq_dist(rows[i], rows[j]).sqrt());
-        }
-    }
-    let m = median_in_place(&mut d);
+    let scaled = crate::limits::scaled(rows, s);
+    let refs: Vec<&[f64]> = scaled.iter().map(|r| r.as_slice()).collect();
+    let m = median_distance(&refs) * s;
     if m > 0.0 && m.is_finite() {
         m
     } else {
@@ -62,15 +60,44 @@ pub fn median_heuristic(rows: &[&[f64]]) -> f64 {
     }
 }
 
+/// The raw median of the pairwise distances (0 for fewer than two rows).
+fn median_distance(rows: &[&[f64]]) -> f64 {
+    let n = rows.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let mut d = Vec::with_capacity(n * (n - 1) / 2);
+    for i in 0..n {
+        for j in i + 1..n {
+            d.push(sq_dist(rows[i], rows[j]).sqrt());
+        }
+    }
+    median_in_place(&mut d)
+}
+
+/// The pooled rows scaled by their largest magnitude `s`, and σ in those
+/// units: MMD² is unchanged when the data and σ are divided by one factor.
+fn scale_with_sigma(rows: &[&[f64]], sigma: f64) -> (Vec<Vec<f64>>, f64) {
+    let s = crate::limits::max_abs(rows);
+    if s > 0.0 && s.is_finite() {
+        (crate::limits::scaled(rows, s), sigma / s)
+    } else {
+        (crate::limits::scaled(rows, 0.0), sigma)
+    }
+}
+
 /// The pooled kernel matrix (row-major, N × N) for pooled rows.
-fn kernel_matrix(rows: &[&[f64]], sigma: f64) -> Vec<f64> {
+/// σ may be subnormal or huge (the rows are scaled): a zero distance always
+/// gives 1, and g = ∞ (σ² underflowed) gives 0 for every other pair.
+pub(crate) fn kernel_matrix(rows: &[Vec<f64>], sigma: f64) -> Vec<f64> {
     let n = rows.len();
     let g = 1.0 / (2.0 * sigma * sigma);
     let mut k = vec![0.0; n * n];
     for i in 0..n {
         k[i * n + i] = 1.0;
         for j in i + 1..n {
-            let v = (-g * sq_dist(rows[i], rows[j])).exp();
+            let d2 = sq_dist(&rows[i], &rows[j]);
+            let v = if d2 == 0.0 { 1.0 } else { (-g * d2).exp() };
             k[i * n + j] = v;
             k[j * n + i] = v;
         }
@@ -142,9 +169,17 @@ pub(crate) fn check_pair(name: &str, x: &[Vec<f64>], y: &[Vec<f64>], min: usize)
 }
 
 /// MMD²_u between `x` and `y` with kernel bandwidth `sigma`.
+///
+/// NaN when a side has fewer than two rows or `sigma` is not > 0; at most
+/// [`crate::limits::MAX_PAIRWISE_ROWS`] pooled rows are used (NaN past it:
+/// use [`mmd_test`] for an error that names the limit).
 pub fn mmd2_unbiased(x: &[Vec<f64>], y: &[Vec<f64>], sigma: f64) -> f64 {
     let pooled = crate::util::pooled(x, y);
-    let k = kernel_matrix(&pooled, sigma);
+    if sigma.is_nan() || sigma <= 0.0 || pooled.len() > crate::limits::MAX_PAIRWISE_ROWS {
+        return f64::NAN;
+    }
+    let (scaled, sig) = scale_with_sigma(&pooled, sigma);
+    let k = kernel_matrix(&scaled, sig);
     let a: Vec<usize> = (0..x.len()).collect();
     let b: Vec<usize> = (x.len()..pooled.len()).collect();
     mmd2_from_kernel(&k, pooled.len(), &a, &b)
@@ -162,6 +197,7 @@ pub fn mmd_test(
 ) -> Result<MmdResult> {
     check_pair("mmd", x, y, 2)?;
     let pooled = crate::util::pooled(x, y);
+    crate::limits::check_pooled("mmd", pooled.len(), crate::limits::MAX_PAIRWISE_ROWS)?;
     let sigma = match bandwidth {
         Bandwidth::Median => median_heuristic(&pooled),
         Bandwidth::Fixed(s) if s > 0.0 && s.is_finite() => s,
@@ -169,7 +205,8 @@ pub fn mmd_test(
             return Err(crate::error::bad("bandwidth", s, "a finite number > 0"));
         }
     };
-    let k = kernel_matrix(&pooled, sigma);
+    let (scaled, sig) = scale_with_sigma(&pooled, sigma);
+    let k = kernel_matrix(&scaled, sig);
     let n = pooled.len();
     let test = permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
         mmd2_from_kernel(&k, n, a, b)

@@ -17,6 +17,13 @@
 //!   m/g per source and demands n/g per sink (g = gcd(n, m)), solved exactly
 //!   by successive shortest paths with Dijkstra and node potentials.
 //!
+//! Range: the points are divided by their largest magnitude s before the
+//! distances are taken (W_p is scale-equivariant: W_p(X/s, Y/s) = W_p(X, Y)/s),
+//! so every finite input, ±1e308 and subnormals included, gives the right
+//! value, multiplied back by s at the end; a distance beyond the f64 range
+//! (e.g. 1e308 against −1e308) is an error, never ∞ or NaN. At most
+//! [`crate::limits::MAX_OT_ROWS`] pooled rows.
+//!
 //! ```
 //! use nsrl_detect::stats::ot::wasserstein;
 //! // Two points against one: each moves its mass 1 to the middle point.
@@ -33,15 +40,28 @@ use crate::util::sq_dist;
 const NONE: usize = usize::MAX;
 
 /// Exact assignment: minimises Σ_i cost(i, σ(i)) over permutations σ of an
-/// n × n row-major cost matrix; returns the total cost.
+/// n × n row-major cost matrix; returns the total cost (NaN when the matrix
+/// is not n × n or has a non-finite entry).
 pub fn assignment_cost(cost: &[f64], n: usize) -> f64 {
+    if !valid_costs(cost, n, n) {
+        return f64::NAN;
+    }
     let col4row = assignment(cost, n);
     (0..n).map(|i| cost[i * n + col4row[i]]).sum()
 }
 
+/// Whether `cost` is an n × m matrix of finite entries.
+fn valid_costs(cost: &[f64], n: usize, m: usize) -> bool {
+    n.checked_mul(m) == Some(cost.len()) && cost.iter().all(|c| c.is_finite())
+}
+
 /// Exact assignment (shortest augmenting paths); returns the column of each
-/// row.
+/// row. Entries must be finite and the matrix n × n; otherwise the identity
+/// is returned (no panic).
 pub fn assignment(cost: &[f64], n: usize) -> Vec<usize> {
+    if !valid_costs(cost, n, n) {
+        return (0..n).collect();
+    }
     let mut u = vec![0.0; n];
     let mut v = vec![0.0; n];
     let mut col4row = vec![NONE; n];
@@ -77,6 +97,10 @@ pub fn assignment(cost: &[f64], n: usize) -> Vec<usize> {
                     lowest = shortest[j];
                     index = it;
                 }
+            }
+            if index == NONE {
+                // Unreachable with finite costs; never index out of bounds.
+                return (0..n).collect();
             }
             min_val = lowest;
             let j = remaining[index];
@@ -123,8 +147,12 @@ fn gcd(a: usize, b: usize) -> usize {
 
 /// Exact optimal transport cost between uniform weights on n sources and m
 /// sinks for an n × m row-major cost matrix (non-negative entries):
-/// min Σ π_ij c_ij subject to row sums 1/n and column sums 1/m.
+/// min Σ π_ij c_ij subject to row sums 1/n and column sums 1/m. NaN when the
+/// matrix is not n × m, has a non-finite entry, or n or m is 0.
 pub fn transport_cost(cost: &[f64], n: usize, m: usize) -> f64 {
+    if n == 0 || m == 0 || !valid_costs(cost, n, m) {
+        return f64::NAN;
+    }
     if n == m {
         return assignment_cost(cost, n) / n as f64;
     }
@@ -172,7 +200,10 @@ pub fn transport_cost(cost: &[f64], n: usize, m: usize) -> f64 {
                     is_row = false;
                 }
             }
-            assert!(bi != NONE, "transport problem is always feasible");
+            if bi == NONE {
+                // The problem is always feasible with finite costs.
+                return f64::NAN;
+            }
             if is_row {
                 let i = bi;
                 done_r[i] = true;
@@ -251,7 +282,7 @@ pub fn transport_cost(cost: &[f64], n: usize, m: usize) -> f64 {
 }
 
 /// W_p between point sets `x` and `y` (rows; any sizes ≥ 1; same
-/// dimension), p = 1 or 2.
+/// dimension; finite values), p = 1 or 2.
 pub fn wasserstein(x: &[Vec<f64>], y: &[Vec<f64>], order: u32) -> Result<f64> {
     Ok(wasserstein_test(x, y, order, 0, 0, None)?.statistic)
 }
@@ -273,20 +304,25 @@ pub fn wasserstein_test(
         return Err(bad("order", order, "1 or 2"));
     }
     check_pair("wasserstein", x, y, 1)?;
-    let pooled = crate::util::pooled(x, y);
-    let n = pooled.len();
+    let raw = crate::util::pooled(x, y);
+    let n = raw.len();
+    crate::limits::check_pooled("wasserstein", n, crate::limits::MAX_OT_ROWS)?;
+    // Scale into [-1, 1] so no squared distance overflows or underflows
+    // (defect 5 of issue 16: 1e155 squared is ∞, and ∞ − ∞ broke the solver).
+    let s = crate::limits::max_abs(&raw);
+    let pooled = crate::limits::scaled(&raw, s);
     // Pooled distance matrix, so permutations only gather.
     let mut dist = vec![0.0; n * n];
     for i in 0..n {
         for j in i + 1..n {
-            let d2 = sq_dist(pooled[i], pooled[j]);
+            let d2 = sq_dist(&pooled[i], &pooled[j]);
             let v = if order == 1 { d2.sqrt() } else { d2 };
             dist[i * n + j] = v;
             dist[j * n + i] = v;
         }
     }
     let mut buf = Vec::new();
-    permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
+    let scaled_test = permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
         if a.is_empty() || b.is_empty() {
             return f64::NAN;
         }
@@ -301,6 +337,12 @@ pub fn wasserstein_test(
         } else {
             c.max(0.0).sqrt()
         }
+    })?;
+    let scale = if s > 0.0 { s } else { 1.0 };
+    let statistic = crate::limits::finite("wasserstein", scaled_test.statistic * scale)?;
+    Ok(TestResult {
+        statistic,
+        p_value: scaled_test.p_value,
     })
 }
 
@@ -341,6 +383,36 @@ mod tests {
     /// 1-D W1 between uniform weights equals the integral of |F − G|; for
     /// {0, 1, 2} vs {0, 2}: mass 1/3 at 1 must move 1 (to 0 or 2) plus the
     /// rebalancing 1/6 + 1/6 ... computed by hand: W1 = 1/3.
+    /// Issue 16, defect 5: 1e155 squared overflowed to ∞ and the solver
+    /// indexed out of bounds. W1({1e155, 0}, {0, 1}) = (1e155 − 1 + 0)/2 ≈ 5e154.
+    #[test]
+    fn defect5_large_finite_values_do_not_panic_ot() {
+        let x = vec![vec![1e155], vec![0.0]];
+        let y = vec![vec![0.0], vec![1.0]];
+        let w1 = wasserstein(&x, &y, 1).unwrap();
+        assert!((w1 / 5e154 - 1.0).abs() < 1e-12, "{w1}");
+        let w2 = wasserstein(&x, &y, 2).unwrap();
+        // W2² = (1e155 − 1)²/2 (+ 0): W2 = 1e155/√2.
+        assert!((w2 / (1e155 / 2f64.sqrt()) - 1.0).abs() < 1e-12, "{w2}");
+        // The whole range: ±1e308 in one dimension is 2e308 apart, beyond f64.
+        let e = wasserstein(&[vec![1e308]], &[vec![-1e308]], 1).unwrap_err();
+        assert!(e.to_string().contains("outside the f64 range"), "{e}");
+        // Large but representable: 1e308 vs 0.
+        let w = wasserstein(&[vec![1e308]], &[vec![0.0]], 2).unwrap();
+        assert_eq!(w, 1e308);
+        // Subnormal inputs keep their value instead of underflowing to 0.
+        let t = f64::from_bits(1); // 5e-324
+        let w = wasserstein(&[vec![0.0]], &[vec![4.0 * t]], 2).unwrap();
+        assert_eq!(w, 4.0 * t);
+        // Permutation p-values still come out.
+        let r = wasserstein_test(&x, &y, 1, 19, 0, None).unwrap();
+        assert!(r.p_value.is_some());
+        // The solvers refuse non-finite costs without panicking.
+        assert!(assignment_cost(&[f64::INFINITY, 0.0, 0.0, f64::NAN], 2).is_nan());
+        assert!(transport_cost(&[f64::INFINITY, 0.0], 1, 2).is_nan());
+        assert!(transport_cost(&[1.0], 2, 3).is_nan());
+    }
+
     #[test]
     fn unequal_sizes_one_dimension() {
         let x = vec![vec![0.0], vec![1.0], vec![2.0]];

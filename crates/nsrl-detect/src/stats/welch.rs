@@ -46,6 +46,19 @@ pub fn welch(a: &[f64], b: &[f64]) -> Result<WelchResult> {
     if a.iter().chain(b).any(|v| !v.is_finite()) {
         return Err(DetectError::Input("welch: non-finite value".into()));
     }
+    // t and ν are unchanged when both samples are divided by one factor:
+    // scale by the largest magnitude so sums of squares neither overflow
+    // (±1e308) nor underflow (subnormals).
+    let s = a.iter().chain(b).fold(0.0f64, |m, v| m.max(v.abs()));
+    let (a, b): (Vec<f64>, Vec<f64>) = if s > 0.0 {
+        (
+            a.iter().map(|v| v / s).collect(),
+            b.iter().map(|v| v / s).collect(),
+        )
+    } else {
+        (a.to_vec(), b.to_vec())
+    };
+    let (a, b) = (a.as_slice(), b.as_slice());
     let (na, nb) = (a.len() as f64, b.len() as f64);
     let (ma, mb) = (mean(a), mean(b));
     let (va, vb) = (sample_var(a) / na, sample_var(b) / nb);

@@ -14,7 +14,6 @@
 use crate::error::{DetectError, Result};
 use crate::stats::mmd::{check_pair, median_heuristic, Bandwidth};
 use crate::stats::permutation::{permutation_test, TestResult};
-use crate::util::sq_dist;
 
 /// WMMD² between `x` with weights `wx` and `y` with weights `wy`
 /// (non-negative, normalised here), a permutation p-value (0 permutations =
@@ -45,6 +44,7 @@ pub fn wmmd_test(
     };
     let (wx, wy) = (norm(wx)?, norm(wy)?);
     let pooled = crate::util::pooled(x, y);
+    crate::limits::check_pooled("wmmd", pooled.len(), crate::limits::MAX_PAIRWISE_ROWS)?;
     let sigma = match bandwidth {
         Bandwidth::Median => median_heuristic(&pooled),
         Bandwidth::Fixed(s) if s > 0.0 && s.is_finite() => s,
@@ -53,15 +53,14 @@ pub fn wmmd_test(
         }
     };
     let n = pooled.len();
-    let g = 1.0 / (2.0 * sigma * sigma);
-    let mut k = vec![1.0; n * n];
-    for i in 0..n {
-        for j in i + 1..n {
-            let v = (-g * sq_dist(pooled[i], pooled[j])).exp();
-            k[i * n + j] = v;
-            k[j * n + i] = v;
-        }
-    }
+    // Scaled rows and σ (WMMD² is unchanged by a common factor).
+    let s = crate::limits::max_abs(&pooled);
+    let (rows, sig) = if s > 0.0 {
+        (crate::limits::scaled(&pooled, s), sigma / s)
+    } else {
+        (crate::limits::scaled(&pooled, 0.0), sigma)
+    };
+    let k = crate::stats::mmd::kernel_matrix(&rows, sig);
     let t = permutation_test(x.len(), y.len(), None, permutations, seed, |a, b| {
         // Position p of side A carries weight wx[p]; the row at that position
         // is a[p] (the identity split on the observed data).

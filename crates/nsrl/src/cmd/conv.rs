@@ -289,6 +289,6 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
             Err(e) => return Err(e).with_context(|| format!("benchmark {key}")),
         }
     }
-    println!("{}", serde_json::Value::Object(out));
+    super::emit(serde_json::Value::Object(out));
     Ok(())
 }

@@ -18,22 +18,24 @@ pub struct DetectArgs {
     /// Detector id (see --list).
     #[arg(long, required_unless_present = "list")]
     detector: Option<String>,
-    /// Detector option key=value (repeatable), e.g. --set threshold=20.
+    /// Detector option key=value (repeatable; several comma separated in
+    /// one: --set state_dim=4,action_dim=1), e.g. --set threshold=20.
     #[arg(long = "set", value_name = "K=V")]
     set: Vec<String>,
     /// Input CSV: one row per time step (row index = t, from 0); for
     /// episode-structured detectors the first column is the episode index.
     #[arg(long, required_unless_present = "list")]
-    input: Option<String>,
+    input: Option<std::path::PathBuf>,
     /// True change points, comma separated: row indices for per-row
     /// detectors, episode indices for episode-structured ones.
     #[arg(long)]
     truth: Option<String>,
-    /// Tolerance of the scoring window [c − pre, c + tolerance].
-    #[arg(long, default_value_t = 5)]
+    /// Tolerance of the scoring window [c − pre, c + tolerance] (≥ 0; the
+    /// window saturates at the i64 range).
+    #[arg(long, default_value_t = 5, allow_negative_numbers = true)]
     tolerance: i64,
-    /// Early side of the scoring window.
-    #[arg(long, default_value_t = 0)]
+    /// Early side of the scoring window (≥ 0).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     pre: i64,
     /// Seed of the detector's randomness (permutations, subsampling).
     #[arg(long, default_value_t = 0)]
@@ -79,8 +81,11 @@ pub fn run(a: DetectArgs) -> Result<()> {
     let (Some(id), Some(input)) = (a.detector.as_deref(), a.input.as_deref()) else {
         bail!("--detector and --input are required (or --list)");
     };
-    if a.tolerance < 0 || a.pre < 0 {
-        bail!("--tolerance and --pre must be >= 0");
+    if a.tolerance < 0 {
+        bail!("--tolerance must be >= 0, got {}", a.tolerance);
+    }
+    if a.pre < 0 {
+        bail!("--pre must be >= 0, got {}", a.pre);
     }
     let truth = a
         .truth
@@ -90,8 +95,8 @@ pub fn run(a: DetectArgs) -> Result<()> {
     let opts = parse_options(&a.set)?;
     let mut det = build_detector(id, &opts, a.seed)?;
     let table = read_csv(input)?;
-    let alarms =
-        run_rows(det.as_mut(), &table.rows).map_err(|e| anyhow::anyhow!("`{input}`: {e}"))?;
+    let alarms = run_rows(det.as_mut(), &table.rows)
+        .map_err(|e| anyhow::anyhow!("`{}`: {e}", input.display()))?;
     let episodic = det.structure() == Structure::PerEpisode;
     for al in &alarms {
         let mut o = json!({

@@ -17,7 +17,7 @@
 //! environment and its wrappers only.
 
 use std::collections::BTreeMap;
-use std::io::{BufRead, Write};
+use std::io::BufRead;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -109,36 +109,38 @@ fn list(a: ListArgs) -> anyhow::Result<()> {
             info
         })
         .collect();
-    let mut out = std::io::stdout().lock();
+    let mut out = super::Out::new();
     if a.json {
-        writeln!(out, "{}", serde_json::to_string_pretty(&infos)?)?;
+        out.line(format_args!("{}", serde_json::to_string_pretty(&infos)?));
         return Ok(());
     }
     for i in &infos {
-        writeln!(out, "{}  {}", i.id, i.description)?;
+        out.line(format_args!("{}  {}", i.id, i.description));
         let sp = |s: &Option<Space>| {
             s.as_ref()
                 .map_or("(unknown until made)".to_string(), describe_space)
         };
-        writeln!(out, "    observation: {}", sp(&i.observation_space))?;
-        writeln!(out, "    action:      {}", sp(&i.action_space))?;
+        out.line(format_args!(
+            "    observation: {}",
+            sp(&i.observation_space)
+        ));
+        out.line(format_args!("    action:      {}", sp(&i.action_space)));
         if let Some(m) = i.max_episode_steps {
-            writeln!(out, "    time limit:  {m} steps")?;
+            out.line(format_args!("    time limit:  {m} steps"));
         }
         let params: Vec<String> = i
             .hidden_params
             .iter()
             .map(|p| format!("{}={} [{}, {}]", p.name, p.value, p.min, p.max))
             .collect();
-        writeln!(
-            out,
+        out.line(format_args!(
             "    hidden:      {}",
             if params.is_empty() {
                 "(none)".to_string()
             } else {
                 params.join(", ")
             }
-        )?;
+        ));
         if let Some(s) = &i.schedule {
             let stages: Vec<String> = s
                 .stages
@@ -149,15 +151,14 @@ fn list(a: ListArgs) -> anyhow::Result<()> {
                     format!("({})", kv.join(" "))
                 })
                 .collect();
-            writeln!(
-                out,
+            out.line(format_args!(
                 "    schedule:    {} stages, change points {:?} ({}){}",
                 s.stages.len(),
                 s.change_points,
                 s.unit,
                 s.total.map_or(String::new(), |t| format!(", total {t}"))
-            )?;
-            writeln!(out, "    stages:      {}", stages.join(" -> "))?;
+            ));
+            out.line(format_args!("    stages:      {}", stages.join(" -> ")));
         }
     }
     Ok(())
@@ -298,7 +299,7 @@ fn replay(a: ReplayArgs) -> anyhow::Result<()> {
         let state = parse_floats(s).map_err(|e| anyhow::anyhow!("--state: {e}"))?;
         env.set_state(&state)?;
     }
-    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let mut out = super::Out::new();
     for (t, action) in actions.iter().enumerate() {
         let s = env.step(action)?;
         let line = serde_json::json!({
@@ -309,7 +310,7 @@ fn replay(a: ReplayArgs) -> anyhow::Result<()> {
             "truncated": s.truncated,
             "stage": s.info.stage,
         });
-        writeln!(out, "{line}")?;
+        out.line(line);
         if s.terminated || s.truncated {
             if !a.autoreset {
                 break;
@@ -317,7 +318,7 @@ fn replay(a: ReplayArgs) -> anyhow::Result<()> {
             env.reset(None)?;
         }
     }
-    out.flush()?;
+    out.finish();
     Ok(())
 }
 
@@ -420,10 +421,10 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         // Gymnasium-bridged ids (gym:..., bridged presets): the bridge's own
         // benchmark, against the pure Python loop (issue 6).
         if let Some(r) = nsrl_envs::gym::bench(&id, a.steps, a.num_envs)? {
-            println!("{}", serde_json::to_string(&r)?);
+            super::emit(serde_json::to_string(&r)?);
             continue;
         }
-        println!("{}", bench_one(&id, a.steps, a.num_envs)?);
+        super::emit(bench_one(&id, a.steps, a.num_envs)?);
     }
     Ok(())
 }

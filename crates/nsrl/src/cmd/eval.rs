@@ -24,11 +24,12 @@ pub struct F1Args {
     /// True change times, comma separated.
     #[arg(long, allow_hyphen_values = true)]
     truth: String,
-    /// A detection up to this many steps after a change is a hit (≥ 0).
-    #[arg(long, default_value_t = 5)]
+    /// A detection up to this many steps after a change is a hit (≥ 0; the
+    /// window saturates at the i64 range).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 5)]
     tolerance: i64,
     /// A detection up to this many steps before a change is a hit (≥ 0).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     pre: i64,
 }
 

@@ -178,14 +178,16 @@ fn apply(
 }
 
 fn print_list(reg: &Registry) {
-    println!("presets:");
+    super::emit("presets:");
     for p in reg.presets() {
-        println!("  {:<28} {}", p.name, p.description);
+        super::emit(format_args!("  {:<28} {}", p.name, p.description));
     }
-    println!("methods (options: [method.<table>] in an experiment file, with their defaults):");
+    super::emit(format_args!(
+        "methods (options: [method.<table>] in an experiment file, with their defaults):"
+    ));
     let mut shown = Vec::new();
     for d in reg.defs() {
-        println!("  {:<28} {}", d.name(), d.summary());
+        super::emit(format_args!("  {:<28} {}", d.name(), d.summary()));
         let key = d.options_key();
         if shown.contains(&key) {
             continue;
@@ -195,20 +197,20 @@ fn print_list(reg: &Registry) {
         if let Ok(toml::Value::Table(t)) = d.resolved(&cfg, &toml::Table::new()) {
             if let Some(toml::Value::Table(o)) = t.get("options") {
                 for (k, v) in o {
-                    println!("  {:<28}   [method.{key}] {k} = {v}", "");
+                    super::emit(format_args!("  {:<28}   [method.{key}] {k} = {v}", ""));
                 }
             }
         }
     }
-    println!(
+    super::emit(format_args!(
         "  <method>-oracle              the method with the true change points (detector bypassed)"
-    );
+    ));
 }
 
 fn finish(s: &Summary, dir: &Path) {
-    println!("\n{}", s.name);
-    print!("{}", nsrl_eval::report::f1_table(s));
-    println!("report: {}", dir.join("report.md").display());
+    super::emit(format_args!("\n{}", s.name));
+    super::emit_text(nsrl_eval::report::f1_table(s));
+    super::emit(format_args!("report: {}", dir.join("report.md").display()));
 }
 
 /// Runs an experiment.

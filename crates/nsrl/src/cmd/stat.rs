@@ -12,6 +12,14 @@ use nsrl_detect::stats::{
     Groups,
 };
 use serde_json::json;
+use std::path::{Path, PathBuf};
+
+/// Most data rows of one CSV input (issue 16: larger files are refused).
+pub(crate) const MAX_CSV_ROWS: usize = 10_000_000;
+/// Most columns of one CSV input.
+pub(crate) const MAX_CSV_COLUMNS: usize = 10_000;
+/// Most values (rows × columns) of one CSV input: 800 MB of f64.
+pub(crate) const MAX_CSV_VALUES: usize = 100_000_000;
 
 /// Statistics commands.
 #[derive(Subcommand, Debug)]
@@ -38,10 +46,10 @@ pub enum StatCmd {
     Welch {
         /// First sample (CSV).
         #[arg(long)]
-        a: String,
+        a: PathBuf,
         /// Second sample (CSV).
         #[arg(long)]
-        b: String,
+        b: PathBuf,
     },
 }
 
@@ -50,10 +58,10 @@ pub enum StatCmd {
 pub struct TwoSample {
     /// First sample (CSV: one row per sample).
     #[arg(long)]
-    a: String,
+    a: PathBuf,
     /// Second sample (CSV, same number of columns).
     #[arg(long)]
-    b: String,
+    b: PathBuf,
     /// Permutations for a p-value (0 = statistic only).
     #[arg(long, default_value_t = 0)]
     permutations: usize,
@@ -66,19 +74,7 @@ pub struct TwoSample {
     groups: Option<String>,
 }
 
-/// Prints one line on stdout; a closed pipe (e.g. `| head`) ends the
-/// program quietly instead of panicking as `println!` does.
-pub(crate) fn emit(line: impl std::fmt::Display) {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    if let Err(e) = writeln!(out, "{line}") {
-        if e.kind() == std::io::ErrorKind::BrokenPipe {
-            std::process::exit(0);
-        }
-        eprintln!("error: cannot write to stdout: {e}");
-        std::process::exit(2);
-    }
-}
+pub(crate) use super::emit;
 
 /// A numeric CSV table: rows of equal width.
 pub(crate) struct Table {
@@ -88,14 +84,19 @@ pub(crate) struct Table {
 
 /// Reads a numeric CSV file. The first line is a header when none of its
 /// fields is a number. Errors name the file, the line (from 1) and the
-/// column (from 1): ragged rows, non-numeric or non-finite values, no data.
-pub(crate) fn read_csv(path: &str) -> Result<Table> {
+/// column (from 1): ragged rows, non-numeric or non-finite values, no data,
+/// more than [`MAX_CSV_ROWS`] rows, [`MAX_CSV_COLUMNS`] columns or
+/// [`MAX_CSV_VALUES`] values. Paths need not be UTF-8.
+pub(crate) fn read_csv(file: &Path) -> Result<Table> {
+    let shown = file.display().to_string();
+    let path = shown.as_str();
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
         .trim(csv::Trim::All)
-        .from_path(path)
+        .from_path(file)
         .with_context(|| format!("cannot read `{path}`"))?;
+    let mut values = 0usize;
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut width = None;
     for (i, rec) in rdr.records().enumerate() {
@@ -107,6 +108,12 @@ pub(crate) fn read_csv(path: &str) -> Result<Table> {
         if i == 0 && rec.iter().all(|f| f.parse::<f64>().is_err()) {
             width = Some(rec.len());
             continue;
+        }
+        if rec.len() > MAX_CSV_COLUMNS {
+            bail!(
+                "`{path}`: line {line} has {} columns; at most {MAX_CSV_COLUMNS} are accepted",
+                rec.len()
+            );
         }
         let w = *width.get_or_insert(rec.len());
         if rec.len() != w {
@@ -130,6 +137,12 @@ pub(crate) fn read_csv(path: &str) -> Result<Table> {
                 );
             }
             row.push(v);
+        }
+        values += w;
+        if rows.len() >= MAX_CSV_ROWS || values > MAX_CSV_VALUES {
+            bail!(
+                "`{path}`: more than {MAX_CSV_ROWS} rows or {MAX_CSV_VALUES} values (rows x columns); the limit was reached at line {line}"
+            );
         }
         rows.push(row);
     }
@@ -170,11 +183,15 @@ fn read_groups(spec: &str, n_a: usize, n_b: usize) -> Result<(Vec<i64>, Vec<i64>
 /// Two samples of rows.
 type Pair = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
-fn load_pair(a: &str, b: &str) -> Result<Pair> {
+fn load_pair(a: &Path, b: &Path) -> Result<Pair> {
     let (ta, tb) = (read_csv(a)?, read_csv(b)?);
     let (da, db) = (ta.rows[0].len(), tb.rows[0].len());
     if da != db {
-        bail!("mismatched dimensions: `{a}` has {da} columns, `{b}` has {db}");
+        bail!(
+            "mismatched dimensions: `{}` has {da} columns, `{}` has {db}",
+            a.display(),
+            b.display()
+        );
     }
     Ok((ta.rows, tb.rows))
 }

@@ -179,7 +179,7 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     let dir = trainer.dir().to_path_buf();
     let last20 = trainer.mean_return_last_20();
     let s = trainer.finish()?;
-    println!(
+    super::emit(format_args!(
         "{}: {} steps, {} episodes, mean return (last 20) {}, {:.0} steps/s, {:.1} s",
         dir.display(),
         s.env_steps,
@@ -187,14 +187,14 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
         last20.map_or("-".to_string(), |r| format!("{r:.1}")),
         s.steps_per_s,
         s.wall_s
-    );
+    ));
     if spec.episodes > 0 && s.episodes > spec.episodes {
-        println!(
+        super::emit(format_args!(
             "note: {} episodes were asked for; the budget is checked after each rollout of {} steps, so the last one finished {} more (all logged)",
             spec.episodes,
             spec.ppo.n_steps * spec.ppo.n_envs,
             s.episodes - spec.episodes
-        );
+        ));
     }
     Ok(())
 }
@@ -219,7 +219,10 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
                 grad_engine,
                 ..PpoConfig::preset(name)?
             };
-            println!("{}", bench_preset(name, engine, cfg, a.steps, a.seed)?);
+            super::emit(format_args!(
+                "{}",
+                bench_preset(name, engine, cfg, a.steps, a.seed)?
+            ));
         }
     }
     if a.conv_iters > 0 {
@@ -232,7 +235,7 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
             "pytorch_ms_reference": 20.0,
             "threads": std::env::var("RAYON_NUM_THREADS").unwrap_or_default(),
         });
-        println!("{out}");
+        super::emit(out);
     }
     Ok(())
 }
