@@ -65,7 +65,13 @@ fn no_panic_error(e: &impl std::fmt::Display) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
+    // A fixed seed: the same cases on every run (no unseeded randomness).
+    #![proptest_config(ProptestConfig {
+        cases: 256,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(16),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn two_sample_statistics_never_panic(
