@@ -90,6 +90,28 @@ pub(crate) fn scaled(rows: &[&[f64]], s: f64) -> Vec<Vec<f64>> {
 }
 
 #[cfg(test)]
+mod limit_tests {
+    use super::*;
+
+    #[test]
+    fn limit_texts_name_their_constants() {
+        for l in [
+            Limit::Window,
+            Limit::TestWindow,
+            Limit::Permutations,
+            Limit::Dim,
+        ] {
+            assert!(l.allowed().contains(&l.max().to_string()), "{l:?}");
+        }
+        let e = at_most(&[("x", MAX_WINDOW + 1, Limit::Window)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("MAX_WINDOW") && e.contains("1000001"), "{e}");
+        assert!(at_most(&[("x", MAX_WINDOW, Limit::Window)]).is_ok());
+    }
+}
+
+#[cfg(test)]
 mod pow2_tests {
     use super::pow2_floor;
 
@@ -122,11 +144,50 @@ pub(crate) fn finite(name: &str, v: f64) -> Result<f64> {
 }
 
 /// Checks each `(field, value, max, allowed)` upper bound of a config.
-pub(crate) fn at_most(bounds: &[(&'static str, usize, usize, &'static str)]) -> Result<()> {
-    for &(field, v, max, allowed) in bounds {
-        if v > max {
-            return Err(crate::error::bad(field, v, allowed));
+pub(crate) fn at_most(bounds: &[(&'static str, usize, Limit)]) -> Result<()> {
+    for &(field, v, limit) in bounds {
+        if v > limit.max() {
+            return Err(crate::error::bad(field, v, limit.allowed()));
         }
     }
     Ok(())
+}
+
+/// Which upper bound a count has (its largest value and how errors name it).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Limit {
+    /// [`MAX_WINDOW`].
+    Window,
+    /// [`MAX_TEST_WINDOW`].
+    TestWindow,
+    /// [`MAX_PERMUTATIONS`].
+    Permutations,
+    /// [`MAX_DIM`].
+    Dim,
+    /// A bound of the option's own, with its allowed range as text.
+    Custom(usize, &'static str),
+}
+
+impl Limit {
+    fn max(self) -> usize {
+        match self {
+            Limit::Window => MAX_WINDOW,
+            Limit::TestWindow => MAX_TEST_WINDOW,
+            Limit::Permutations => MAX_PERMUTATIONS,
+            Limit::Dim => MAX_DIM,
+            Limit::Custom(m, _) => m,
+        }
+    }
+
+    /// The allowed range as errors name it (the numbers are the constants';
+    /// `limit_texts_name_their_constants` checks them).
+    fn allowed(self) -> &'static str {
+        match self {
+            Limit::Window => "an integer <= 1000000 (limits::MAX_WINDOW)",
+            Limit::TestWindow => "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
+            Limit::Permutations => "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
+            Limit::Dim => "an integer <= 10000 (limits::MAX_DIM)",
+            Limit::Custom(_, text) => text,
+        }
+    }
 }

@@ -25,6 +25,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, Result};
+use crate::limits::{at_most, Limit};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -59,31 +60,11 @@ impl Default for AdwinConfig {
 impl AdwinConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            (
-                "clock",
-                self.clock,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "max_buckets",
-                self.max_buckets,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "min_window_length",
-                self.min_window_length,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "grace_period",
-                self.grace_period,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
+        at_most(&[
+            ("clock", self.clock, Limit::Window),
+            ("max_buckets", self.max_buckets, Limit::Window),
+            ("min_window_length", self.min_window_length, Limit::Window),
+            ("grace_period", self.grace_period, Limit::Window),
         ])?;
         if !(self.delta > 0.0 && self.delta < 1.0) {
             return Err(bad("delta", self.delta, "a number in (0, 1)"));

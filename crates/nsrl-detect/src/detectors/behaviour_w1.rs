@@ -65,6 +65,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
+use crate::limits::{at_most, Limit};
 use crate::stats::ot::wasserstein_test;
 use crate::util::rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -194,25 +195,10 @@ impl Default for BehaviourW1Config {
 impl BehaviourW1Config {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            (
-                "permutations",
-                self.permutations,
-                crate::limits::MAX_PERMUTATIONS,
-                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
-            ),
-            (
-                "history",
-                self.history,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "refractory",
-                self.refractory,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
+        at_most(&[
+            ("permutations", self.permutations, Limit::Permutations),
+            ("history", self.history, Limit::Window),
+            ("refractory", self.refractory, Limit::Window),
         ])?;
         if self.permutations < 1 {
             return Err(bad("permutations", self.permutations, "an integer >= 1"));

@@ -46,6 +46,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
+use crate::limits::{at_most, Limit};
 use crate::stats::bocpd::{Bocpd, NormalGamma};
 use serde::{Deserialize, Serialize};
 
@@ -102,25 +103,10 @@ impl Default for BocpdConfig {
 impl BocpdConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            (
-                "max_run_length",
-                self.max_run_length,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "min_drop",
-                self.min_drop,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "window",
-                self.window,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
+        at_most(&[
+            ("max_run_length", self.max_run_length, Limit::Window),
+            ("min_drop", self.min_drop, Limit::Window),
+            ("window", self.window, Limit::Window),
         ])?;
         if !(self.lambda > 1.0 && self.lambda.is_finite()) {
             return Err(bad("lambda", self.lambda, "a finite number > 1"));

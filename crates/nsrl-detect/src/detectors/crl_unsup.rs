@@ -25,6 +25,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, Result};
+use crate::limits::{at_most, Limit};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -53,19 +54,9 @@ impl Default for CrlUnsupConfig {
 impl CrlUnsupConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            (
-                "short",
-                self.short,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "long",
-                self.long,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
+        at_most(&[
+            ("short", self.short, Limit::Window),
+            ("long", self.long, Limit::Window),
         ])?;
         if self.short < 1 {
             return Err(bad("short", self.short, "an integer >= 1 and < long"));

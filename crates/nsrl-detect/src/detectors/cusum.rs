@@ -25,6 +25,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, Result};
+use crate::limits::{at_most, Limit};
 use serde::{Deserialize, Serialize};
 
 /// Configuration of [`Cusum`].
@@ -52,12 +53,7 @@ impl Default for CusumConfig {
 impl CusumConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[(
-            "warmup",
-            self.warmup,
-            crate::limits::MAX_WINDOW,
-            "an integer <= 1000000 (limits::MAX_WINDOW)",
-        )])?;
+        at_most(&[("warmup", self.warmup, Limit::Window)])?;
         if self.warmup < 2 {
             return Err(bad("warmup", self.warmup, "an integer >= 2"));
         }

@@ -179,6 +179,7 @@ pub use model::{DynamicsModel, Features, LinearModel, Target, Transition};
 pub use rule::{DynamicsResidual, EpisodeTest};
 
 use crate::error::{bad, DetectError, Result};
+use crate::limits::{at_most, Limit};
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
@@ -319,37 +320,20 @@ impl Default for DynamicsResidualConfig {
 impl DynamicsResidualConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
+        at_most(&[
+            ("state_dim", self.state_dim, Limit::Dim),
+            ("action_dim", self.action_dim, Limit::Dim),
             (
-                "state_dim",
-                self.state_dim,
-                crate::limits::MAX_DIM,
-                "an integer <= 10000 (limits::MAX_DIM)",
+                "confirm",
+                self.confirm,
+                Limit::Custom(100, "an integer in 1..=100"),
             ),
-            (
-                "action_dim",
-                self.action_dim,
-                crate::limits::MAX_DIM,
-                "an integer <= 10000 (limits::MAX_DIM)",
-            ),
-            ("confirm", self.confirm, 100, "an integer in 1..=100"),
-            (
-                "min_transitions",
-                self.min_transitions,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "min_episodes",
-                self.min_episodes,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
+            ("min_transitions", self.min_transitions, Limit::Window),
+            ("min_episodes", self.min_episodes, Limit::Window),
             (
                 "max_reference_episodes",
                 self.max_reference_episodes,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
+                Limit::Window,
             ),
         ])?;
         if self.action_dim < 1 {

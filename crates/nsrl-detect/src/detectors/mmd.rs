@@ -34,6 +34,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
+use crate::limits::{at_most, Limit};
 use crate::stats::mmd::{mmd_test, Bandwidth};
 use crate::stats::permutation::Groups;
 use crate::util::rng;
@@ -75,20 +76,14 @@ impl Default for EpisodicMmdConfig {
 impl EpisodicMmdConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            ("window", self.window, 1000, "an integer in 1..=1000"),
+        at_most(&[
             (
-                "max_per_side",
-                self.max_per_side,
-                crate::limits::MAX_TEST_WINDOW,
-                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
+                "window",
+                self.window,
+                Limit::Custom(1000, "an integer in 1..=1000"),
             ),
-            (
-                "permutations",
-                self.permutations,
-                crate::limits::MAX_PERMUTATIONS,
-                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
-            ),
+            ("max_per_side", self.max_per_side, Limit::TestWindow),
+            ("permutations", self.permutations, Limit::Permutations),
         ])?;
         if self.window < 1 {
             return Err(bad("window", self.window, "an integer >= 1"));

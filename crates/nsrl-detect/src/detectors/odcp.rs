@@ -37,6 +37,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, DetectError, Result};
+use crate::limits::{at_most, Limit};
 use crate::stats::dirichlet::{change_statistic, inverse_alr};
 use crate::util::rng;
 use rand::seq::SliceRandom;
@@ -81,37 +82,12 @@ impl Default for OdcpConfig {
 impl OdcpConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            (
-                "min_seg",
-                self.min_seg,
-                crate::limits::MAX_TEST_WINDOW,
-                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
-            ),
-            (
-                "min_window",
-                self.min_window,
-                crate::limits::MAX_TEST_WINDOW,
-                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
-            ),
-            (
-                "step",
-                self.step,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "max_window",
-                self.max_window,
-                crate::limits::MAX_TEST_WINDOW,
-                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
-            ),
-            (
-                "permutations",
-                self.permutations,
-                crate::limits::MAX_PERMUTATIONS,
-                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
-            ),
+        at_most(&[
+            ("min_seg", self.min_seg, Limit::TestWindow),
+            ("min_window", self.min_window, Limit::TestWindow),
+            ("step", self.step, Limit::Window),
+            ("max_window", self.max_window, Limit::TestWindow),
+            ("permutations", self.permutations, Limit::Permutations),
         ])?;
         if self.min_seg < 2 {
             return Err(bad("min_seg", self.min_seg, "an integer >= 2"));

@@ -30,6 +30,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, Result};
+use crate::limits::{at_most, Limit};
 use serde::{Deserialize, Serialize};
 
 /// Which direction of change to detect.
@@ -84,12 +85,7 @@ impl PageHinkleyConfig {
 
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[(
-            "min_instances",
-            self.min_instances,
-            crate::limits::MAX_WINDOW,
-            "an integer <= 1000000 (limits::MAX_WINDOW)",
-        )])?;
+        at_most(&[("min_instances", self.min_instances, Limit::Window)])?;
         if self.min_instances < 1 {
             return Err(bad("min_instances", self.min_instances, "an integer >= 1"));
         }

@@ -25,6 +25,7 @@
 use super::two_window::{check_test_options, TwoWindow};
 use crate::decision::Decision;
 use crate::error::{bad, Result};
+use crate::limits::{at_most, Limit};
 use crate::stats::knn_kl::knn_kl_test;
 use serde::{Deserialize, Serialize};
 
@@ -59,31 +60,11 @@ impl Default for PermKlConfig {
 impl PermKlConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            (
-                "window",
-                self.window,
-                crate::limits::MAX_TEST_WINDOW,
-                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
-            ),
-            (
-                "k",
-                self.k,
-                crate::limits::MAX_TEST_WINDOW,
-                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
-            ),
-            (
-                "stride",
-                self.stride,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "permutations",
-                self.permutations,
-                crate::limits::MAX_PERMUTATIONS,
-                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
-            ),
+        at_most(&[
+            ("window", self.window, Limit::TestWindow),
+            ("k", self.k, Limit::TestWindow),
+            ("stride", self.stride, Limit::Window),
+            ("permutations", self.permutations, Limit::Permutations),
         ])?;
         if self.k < 1 {
             return Err(bad("k", self.k, "an integer >= 1"));

@@ -30,6 +30,7 @@
 
 use crate::decision::Decision;
 use crate::error::{bad, Result};
+use crate::limits::{at_most, Limit};
 use crate::stats::sigma::SigmaWindow;
 use serde::{Deserialize, Serialize};
 
@@ -75,12 +76,7 @@ impl Default for PolicyDistanceConfig {
 impl PolicyDistanceConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[(
-            "window",
-            self.window,
-            crate::limits::MAX_WINDOW,
-            "an integer <= 1000000 (limits::MAX_WINDOW)",
-        )])?;
+        at_most(&[("window", self.window, Limit::Window)])?;
         if self.window < 2 {
             return Err(bad("window", self.window, "an integer >= 2"));
         }

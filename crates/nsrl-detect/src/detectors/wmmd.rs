@@ -28,6 +28,7 @@
 use super::two_window::{check_test_options, TwoWindow};
 use crate::decision::Decision;
 use crate::error::{bad, Result};
+use crate::limits::{at_most, Limit};
 use crate::stats::mmd::Bandwidth;
 use crate::stats::wmmd::wmmd_test;
 use serde::{Deserialize, Serialize};
@@ -63,25 +64,10 @@ impl Default for WmmdConfig {
 impl WmmdConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
-        crate::limits::at_most(&[
-            (
-                "window",
-                self.window,
-                crate::limits::MAX_TEST_WINDOW,
-                "an integer <= 5000 (limits::MAX_TEST_WINDOW)",
-            ),
-            (
-                "stride",
-                self.stride,
-                crate::limits::MAX_WINDOW,
-                "an integer <= 1000000 (limits::MAX_WINDOW)",
-            ),
-            (
-                "permutations",
-                self.permutations,
-                crate::limits::MAX_PERMUTATIONS,
-                "an integer in 1..=100000 (limits::MAX_PERMUTATIONS)",
-            ),
+        at_most(&[
+            ("window", self.window, Limit::TestWindow),
+            ("stride", self.stride, Limit::Window),
+            ("permutations", self.permutations, Limit::Permutations),
         ])?;
         if !(self.decay > 0.0 && self.decay <= 1.0) {
             return Err(bad("decay", self.decay, "a number in (0, 1]"));
