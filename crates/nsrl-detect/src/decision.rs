@@ -167,16 +167,23 @@ pub fn run_rows(det: &mut dyn Detector, rows: &[Vec<f64>]) -> Result<Vec<Alarm>>
         Structure::PerEpisode => {
             let label = |i: usize| -> Result<i64> {
                 let e = rows[i][0];
-                if e.fract() != 0.0 {
+                if e.fract() != 0.0 || !(0.0..=9.0e15).contains(&e) {
                     return Err(DetectError::Input(format!(
-                        "row t={i}, column 1: episode index {e} is not an integer"
+                        "row t={i}, column 1: episode index {e} is not an integer in 0..=9e15"
                     )));
                 }
                 Ok(e as i64)
             };
             let mut start = 0;
+            let mut previous: Option<i64> = None;
             while start < rows.len() {
                 let ep = label(start)?;
+                if let Some(p) = previous.filter(|&p| ep <= p) {
+                    return Err(DetectError::Input(format!(
+                        "row t={start}, column 1: episode index {ep} after episode {p}; the episodes of an input must be in increasing order, each one contiguous"
+                    )));
+                }
+                previous = Some(ep);
                 let mut end = start + 1;
                 while end < rows.len() && label(end)? == ep {
                     end += 1;

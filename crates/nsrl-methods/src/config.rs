@@ -151,23 +151,70 @@ impl PpoSection {
 /// the parsed document.
 pub fn toml_error(e: &toml::de::Error, text: Option<&str>) -> String {
     let line = match (e.span(), text) {
-        (Some(s), Some(t)) => format!(
-            "line {}: ",
-            t[..s.start.min(t.len())].matches('\n').count() + 1
-        ),
+        (Some(s), Some(t)) => {
+            let start = s.start.min(t.len());
+            let n = t[..start].matches('\n').count();
+            // The offending line itself, so the field is named.
+            let src = t.lines().nth(n).unwrap_or("").trim();
+            let src: String = src.chars().take(60).collect();
+            if src.is_empty() {
+                format!("line {}: ", n + 1)
+            } else {
+                format!("line {} (`{src}`): ", n + 1)
+            }
+        }
         _ => String::new(),
     };
     format!("{line}{}", e.message().replace('\n', " "))
 }
 
 /// Reads a method's options from its `[method.<key>]` table (absent fields
-/// take `T`'s defaults; unknown fields are errors naming the table).
+/// take `T`'s defaults; unknown fields and bad values are errors naming the
+/// table and the field).
 pub fn parse_options<T: DeserializeOwned>(key: &str, table: &toml::Table) -> Result<T> {
     toml::Value::Table(table.clone())
         .try_into()
         .map_err(|e: toml::de::Error| {
-            ExperimentError::Parse(format!("[method.{key}]: {}", toml_error(&e, None)))
+            let field = first_bad_leaf(table, |one| {
+                toml::Value::Table(one.clone()).try_into::<T>().is_ok()
+            })
+            .map(|f| format!(" {f}"))
+            .unwrap_or_default();
+            ExperimentError::Parse(format!("[method.{key}]{field}: {}", toml_error(&e, None)))
         })
+}
+
+/// The dotted path of the first leaf of `table` that `accepts` rejects on its
+/// own (a table holding only that leaf): how a type error from serde, which
+/// names the type but not the field, is turned into one that names it.
+pub fn first_bad_leaf(
+    table: &toml::Table,
+    mut accepts: impl FnMut(&toml::Table) -> bool,
+) -> Option<String> {
+    fn leaves(t: &toml::Table, prefix: &[String], out: &mut Vec<(Vec<String>, toml::Value)>) {
+        for (k, v) in t {
+            let mut path = prefix.to_vec();
+            path.push(k.clone());
+            match v {
+                toml::Value::Table(inner) if !inner.is_empty() => leaves(inner, &path, out),
+                _ => out.push((path, v.clone())),
+            }
+        }
+    }
+    let mut all = Vec::new();
+    leaves(table, &[], &mut all);
+    all.into_iter().find_map(|(path, v)| {
+        let mut one = toml::Table::new();
+        let mut cur = &mut one;
+        for k in &path[..path.len() - 1] {
+            cur = cur
+                .entry(k.clone())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()?;
+        }
+        cur.insert(path[path.len() - 1].clone(), v);
+        (!accepts(&one)).then(|| path.join("."))
+    })
 }
 
 /// `field` must lie in `lo..=hi`.
@@ -305,7 +352,8 @@ mod tests {
         ExperimentConfig::from_toml(good).unwrap();
         let e = ExperimentConfig::from_toml(&good.replace("seeds", "sedes")).unwrap_err();
         assert!(
-            e.to_string().contains("line 4: unknown field `sedes`"),
+            e.to_string()
+                .contains("line 4 (`sedes = 2`): unknown field `sedes`"),
             "{e}"
         );
         let e = ExperimentConfig::from_toml(&good.replace("100", "5")).unwrap_err();

@@ -79,8 +79,9 @@ pub fn rebuild_report(reg: &Registry, dir: &Path) -> Result<Summary> {
         path: p.display().to_string(),
         message: format!("{e} (is this an experiment folder made by `nsrl run`?)"),
     })?;
-    let cfg = ExperimentConfig::from_toml(&text)?;
-    reg.check(&cfg)?;
+    let named = |e: ExperimentError| ExperimentError::Invalid(format!("{}: {e}", p.display()));
+    let cfg = ExperimentConfig::from_toml(&text).map_err(named)?;
+    reg.check(&cfg).map_err(named)?;
     let cps = reached_change_points(&cfg)?;
     let _lock = FolderLock::acquire(dir)?;
     let mut results = Vec::new();
@@ -93,6 +94,13 @@ pub fn rebuild_report(reg: &Registry, dir: &Path) -> Result<Summary> {
             }
         }
         results.push((spec, runs));
+    }
+    if results.iter().all(|(_, r)| r.is_empty()) {
+        return Err(ExperimentError::Resume(format!(
+            "{} holds no finished runs yet (finish them with nsrl run --resume {})",
+            dir.display(),
+            dir.display()
+        )));
     }
     let wall_s = std::fs::read_to_string(dir.join("summary.json"))
         .ok()

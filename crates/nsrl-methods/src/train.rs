@@ -42,6 +42,11 @@ use crate::error::{ExperimentError, Result};
 use crate::gradient::METRICS;
 use crate::run::folder::{write_atomic, EpisodeRow, FolderLock, RunLogs, RunRecord};
 
+/// The largest step budget of a run (about six days at PPO's speed here).
+pub const MAX_STEPS: u64 = 10_000_000_000;
+/// The largest episode budget of a run.
+pub const MAX_EPISODES: u64 = 100_000_000;
+
 /// The learners `nsrl train --algo` accepts.
 pub const ALGOS: [&str; 1] = ["ppo"];
 
@@ -106,13 +111,25 @@ impl TrainSpec {
             (None, None) => "sb3".to_string(),
         };
         let base = TrainSpec::new("cartpole", &preset)?;
-        let mut merged =
+        let base_table =
             toml::Table::try_from(&base).map_err(|e| ExperimentError::Invalid(e.to_string()))?;
-        merge(&mut merged, table);
+        let mut merged = base_table.clone();
+        merge(&mut merged, table.clone());
         merged.insert("preset".into(), toml::Value::String(preset));
-        let mut spec: TrainSpec = toml::Value::Table(merged)
-            .try_into()
-            .map_err(|e: toml::de::Error| AgentError::ConfigFile(e.message().to_string()))?;
+        let mut spec: TrainSpec =
+            toml::Value::Table(merged)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    // serde names the type, not the field: find the field.
+                    let field = crate::config::first_bad_leaf(&table, |one| {
+                        let mut m = base_table.clone();
+                        merge(&mut m, one.clone());
+                        toml::Value::Table(m).try_into::<TrainSpec>().is_ok()
+                    })
+                    .map(|f| format!("{f}: "))
+                    .unwrap_or_default();
+                    AgentError::ConfigFile(format!("{field}{}", e.message()))
+                })?;
         edit(&mut spec);
         spec.check()?;
         Ok(spec)
@@ -135,6 +152,14 @@ impl TrainSpec {
                 "steps/episodes",
                 format!("steps = {}, episodes = {}", self.steps, self.episodes),
                 "exactly one of them > 0",
+            )
+            .into());
+        }
+        if self.steps > MAX_STEPS || self.episodes > MAX_EPISODES {
+            return Err(AgentError::config(
+                "steps/episodes",
+                format!("steps = {}, episodes = {}", self.steps, self.episodes),
+                &format!("steps <= {MAX_STEPS}, episodes <= {MAX_EPISODES}"),
             )
             .into());
         }

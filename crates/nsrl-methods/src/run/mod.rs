@@ -133,6 +133,12 @@ fn resolved_text(cfg: &ExperimentConfig, spec: MethodSpec<'_>, seed: u64) -> Res
 /// `experiment.toml` there describes the same experiment (up to which runs
 /// exist), and every run folder already there was made by the same run.
 pub fn check_folder(reg: &Registry, cfg: &ExperimentConfig, out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        return Err(ExperimentError::Invalid(format!(
+            "--out {} is a file, not a folder",
+            out.display()
+        )));
+    }
     let exp = out.join("experiment.toml");
     if exp.exists() {
         let old = std::fs::read_to_string(&exp).map_err(|e| ExperimentError::io(&exp, e))?;

@@ -64,7 +64,7 @@ pub struct ReplayArgs {
     /// floats); `-` reads standard input. Blank lines and lines starting
     /// with `#` are skipped.
     #[arg(long)]
-    pub actions: String,
+    pub actions: std::path::PathBuf,
     /// Keep going after an episode ends (reset with the continuing RNG
     /// stream) instead of stopping.
     #[arg(long)]
@@ -253,27 +253,28 @@ fn parse_action(line: &str, space: &Space) -> Result<Action, String> {
 }
 
 /// Reads and checks every action before anything is stepped.
-fn read_actions(path: &str, space: &Space) -> anyhow::Result<Vec<Action>> {
-    let reader: Box<dyn BufRead> = if path == "-" {
+fn read_actions(path: &std::path::Path, space: &Space) -> anyhow::Result<Vec<Action>> {
+    let shown = path.display();
+    let reader: Box<dyn BufRead> = if path.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
     } else {
         let f = std::fs::File::open(path)
-            .with_context(|| format!("cannot open actions file '{path}'"))?;
+            .with_context(|| format!("cannot open actions file '{shown}'"))?;
         Box::new(std::io::BufReader::new(f))
     };
     let mut out = Vec::new();
     for (i, line) in reader.lines().enumerate() {
         let line =
-            line.with_context(|| format!("actions file '{path}' line {}: cannot read", i + 1))?;
+            line.with_context(|| format!("actions file '{shown}' line {}: cannot read", i + 1))?;
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
         let a = parse_action(line, space)
-            .map_err(|e| anyhow::anyhow!("actions file '{path}' line {}: {e}", i + 1))?;
+            .map_err(|e| anyhow::anyhow!("actions file '{shown}' line {}: {e}", i + 1))?;
         if !space.contains(&a) {
             bail!(
-                "actions file '{path}' line {}: action '{line}' is outside the action space {}",
+                "actions file '{shown}' line {}: action '{line}' is outside the action space {}",
                 i + 1,
                 describe_space(space)
             );
@@ -401,13 +402,22 @@ fn bench_one(id: &str, steps: u64, num_envs: usize) -> anyhow::Result<serde_json
     }))
 }
 
+/// Most env steps per measurement of `nsrl bench env` (about a minute of a
+/// native env at its speed here).
+const MAX_BENCH_STEPS: u64 = 1_000_000_000;
+/// Most sub-environments of its vectorized measurement.
+const MAX_BENCH_ENVS: usize = 4096;
+
 /// Runs the environment benchmark (one JSON line per environment).
 pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
-    if a.steps == 0 {
-        bail!("--steps must be >= 1, got 0");
+    if !(1..=MAX_BENCH_STEPS).contains(&a.steps) {
+        bail!("--steps must be in 1..={MAX_BENCH_STEPS}, got {}", a.steps);
     }
-    if a.num_envs == 0 {
-        bail!("--num-envs must be >= 1, got 0");
+    if !(1..=MAX_BENCH_ENVS).contains(&a.num_envs) {
+        bail!(
+            "--num-envs must be in 1..={MAX_BENCH_ENVS}, got {}",
+            a.num_envs
+        );
     }
     let ids: Vec<String> = if a.env == "all" {
         registry::NATIVE_IDS

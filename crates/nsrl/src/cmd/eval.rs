@@ -20,10 +20,10 @@ pub enum EvalCmd {
 pub struct F1Args {
     /// Detection times, comma separated (may be empty: "").
     #[arg(long, allow_hyphen_values = true)]
-    detections: String,
+    detections: std::ffi::OsString,
     /// True change times, comma separated.
     #[arg(long, allow_hyphen_values = true)]
-    truth: String,
+    truth: std::ffi::OsString,
     /// A detection up to this many steps after a change is a hit (≥ 0; the
     /// window saturates at the i64 range).
     #[arg(long, allow_negative_numbers = true, default_value_t = 5)]
@@ -34,6 +34,13 @@ pub struct F1Args {
 }
 
 /// Parses a comma-separated list of integers (empty string = none).
+/// A flag's value as text, or an error naming the flag.
+pub(crate) fn utf8<'a>(flag: &str, v: &'a std::ffi::OsStr) -> Result<&'a str> {
+    v.to_str().ok_or_else(|| {
+        anyhow::anyhow!("{flag}: the value is not valid UTF-8 (expected e.g. 500,1000)")
+    })
+}
+
 pub(crate) fn parse_times(flag: &str, s: &str) -> Result<Vec<i64>> {
     s.split(',')
         .map(str::trim)
@@ -70,8 +77,8 @@ pub fn run(c: EvalCmd) -> Result<()> {
             if a.pre < 0 {
                 bail!("--pre must be >= 0, got {}", a.pre);
             }
-            let det = parse_times("--detections", &a.detections)?;
-            let truth = parse_times("--truth", &a.truth)?;
+            let det = parse_times("--detections", utf8("--detections", &a.detections)?)?;
+            let truth = parse_times("--truth", utf8("--truth", &a.truth)?)?;
             let s = score(&det, &truth, a.pre, a.tolerance);
             emit(score_json(&s));
             Ok(())

@@ -144,21 +144,6 @@ fn apply(
     }
     if let Some(e) = a.episodes {
         cfg.episodes = e;
-        if from_preset {
-            // A shorter budget for a preset is a quick look, not an error:
-            // changes it does not reach are not scored (and the report says so).
-            let cut: Vec<u64> = nsrl_methods::run::change_points(cfg)?
-                .into_iter()
-                .filter(|&c| c >= e)
-                .collect();
-            if !cut.is_empty() {
-                cfg.budget_cut = true;
-                eprintln!(
-                    "warning: {}: --episodes {e} ends before the change points {cut:?}; they are not scored",
-                    cfg.name
-                );
-            }
-        }
     }
     if let Some(ms) = &a.methods {
         for m in ms {
@@ -174,6 +159,21 @@ fn apply(
         cfg.methods = ms.clone();
     }
     reg.check(cfg)?;
+    if let (Some(e), true) = (a.episodes, from_preset) {
+        // A shorter budget for a preset is a quick look, not an error:
+        // changes it does not reach are not scored (and the report says so).
+        let cut: Vec<u64> = nsrl_methods::run::change_points(cfg)?
+            .into_iter()
+            .filter(|&c| c >= e)
+            .collect();
+        if !cut.is_empty() {
+            cfg.budget_cut = true;
+            eprintln!(
+                "warning: {}: --episodes {e} ends before the change points {cut:?}; they are not scored",
+                cfg.name
+            );
+        }
+    }
     Ok(())
 }
 
@@ -228,7 +228,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         let text = std::fs::read_to_string(&p).with_context(|| {
             format!("cannot resume {}: no experiment.toml there", dir.display())
         })?;
-        let mut cfg = ExperimentConfig::from_toml(&text)?;
+        let mut cfg =
+            ExperimentConfig::from_toml(&text).with_context(|| format!("{}", p.display()))?;
         if a.seeds.is_some() || a.episodes.is_some() || a.methods.is_some() {
             bail!("--resume runs the experiment as it was started; drop --seeds, --episodes and --methods");
         }

@@ -62,9 +62,9 @@ pub struct TwoSample {
     /// Second sample (CSV, same number of columns).
     #[arg(long)]
     b: PathBuf,
-    /// Permutations for a p-value (0 = statistic only).
-    #[arg(long, default_value_t = 0)]
-    permutations: usize,
+    /// Permutations for a p-value (0 = statistic only; at most 100000).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=nsrl_detect::limits::MAX_PERMUTATIONS as u64))]
+    permutations: u64,
     /// Seed of the permutations.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -212,7 +212,14 @@ pub fn run(c: StatCmd) -> Result<()> {
                 .map(|s| read_groups(s, x.len(), y.len()))
                 .transpose()?;
             let groups = g.as_ref().map(|(a, b)| Groups { a, b });
-            let r = mmd_test(&x, &y, bw, common.permutations, common.seed, groups)?;
+            let r = mmd_test(
+                &x,
+                &y,
+                bw,
+                common.permutations as usize,
+                common.seed,
+                groups,
+            )?;
             let mut o = json!({"statistic": r.test.statistic, "bandwidth": r.sigma});
             if let Some(p) = r.test.p_value {
                 o["p_value"] = json!(p);
@@ -230,7 +237,14 @@ pub fn run(c: StatCmd) -> Result<()> {
                 .map(|s| read_groups(s, x.len(), y.len()))
                 .transpose()?;
             let groups = g.as_ref().map(|(a, b)| Groups { a, b });
-            let r = wasserstein_test(&x, &y, order, common.permutations, common.seed, groups)?;
+            let r = wasserstein_test(
+                &x,
+                &y,
+                order,
+                common.permutations as usize,
+                common.seed,
+                groups,
+            )?;
             let mut o = json!({"statistic": r.statistic, "order": order});
             if let Some(p) = r.p_value {
                 o["p_value"] = json!(p);

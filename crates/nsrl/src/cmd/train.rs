@@ -205,8 +205,8 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
 /// conv-policy PPO update.
 pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
     nsrl_agents::single_threaded();
-    if a.steps == 0 {
-        anyhow::bail!("--steps must be >= 1, got 0");
+    if !(1..=1_000_000_000).contains(&a.steps) {
+        anyhow::bail!("--steps must be in 1..=1000000000, got {}", a.steps);
     }
     for name in a.presets.split(',').map(str::trim) {
         for engine in a.engines.split(',').map(str::trim) {
