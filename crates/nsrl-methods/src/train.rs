@@ -211,6 +211,9 @@ impl Trainer {
     /// hold a run).
     pub fn create(spec: TrainSpec, dir: &Path) -> Result<Self> {
         spec.check()?;
+        // The learner and its environments first: a bad env id must not
+        // leave a folder behind.
+        let built = build(&spec)?;
         let lock = FolderLock::acquire(dir)?;
         if dir.join("config.toml").exists() {
             return Err(AgentError::config(
@@ -220,12 +223,22 @@ impl Trainer {
             )
             .into());
         }
-        let (ppo, envs) = build(&spec)?;
-        std::fs::create_dir_all(dir.join("checkpoint")).map_err(|e| ExperimentError::io(dir, e))?;
         write_atomic(&dir.join("config.toml"), spec.to_toml().as_bytes())?;
         for f in ["episodes.csv", "updates.csv", "detections.csv"] {
             let _ = std::fs::remove_file(dir.join(f));
         }
+        Self::from_seed(spec, dir, lock, built)
+    }
+
+    /// A run at its start: the learner from its seed, the logs opened (rows
+    /// already there are kept and checked as the run regenerates them).
+    fn from_seed(
+        spec: TrainSpec,
+        dir: &Path,
+        lock: FolderLock,
+        (ppo, envs): (Ppo, Box<dyn VectorEnv>),
+    ) -> Result<Self> {
+        std::fs::create_dir_all(dir.join("checkpoint")).map_err(|e| ExperimentError::io(dir, e))?;
         let logs = RunLogs::open(dir, &metric_names())?;
         Ok(Trainer {
             spec,
@@ -259,23 +272,8 @@ impl Trainer {
         let lock = FolderLock::acquire(dir)?;
         let ck = dir.join("checkpoint").join("state.safetensors");
         if !ck.exists() {
-            let (ppo, envs) = build(&spec)?;
-            std::fs::create_dir_all(dir.join("checkpoint"))
-                .map_err(|e| ExperimentError::io(dir, e))?;
-            let logs = RunLogs::open(dir, &metric_names())?;
-            return Ok(Trainer {
-                spec,
-                dir: dir.to_path_buf(),
-                ppo,
-                envs,
-                actions: Vec::new(),
-                logs,
-                recent: VecDeque::new(),
-                wall_before: 0.0,
-                started: Instant::now(),
-                last: None,
-                _lock: lock,
-            });
+            let built = build(&spec)?;
+            return Self::from_seed(spec, dir, lock, built);
         }
         let (ppo, extra, tensors) = Ppo::load(&ck)?;
         if ppo.config() != &spec.ppo {

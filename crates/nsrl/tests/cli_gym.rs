@@ -132,18 +132,26 @@ fn smoke_run(name: &str, env: &str, stages: Option<&str>) -> Vec<Vec<String>> {
                 "[env_overrides.schedule]\nunit = \"episodes\"\nchange_points = [4, 8]\nstages = {st}\n"
             )
         })
-        .unwrap_or_default();
+        // The presets' own schedules change at hundreds of episodes: a
+        // 12-episode smoke run cuts the budget below them on purpose.
+        .unwrap_or_else(|| "budget_cut = true\n".to_string());
+    let (top, table) = if schedule.starts_with("budget_cut") {
+        (schedule.as_str(), "")
+    } else {
+        ("", schedule.as_str())
+    };
     let text = format!(
         r#"name = "smoke-{name}"
 env = "{env}"
 episodes = 12
 seeds = 1
 methods = ["ppo", "darl"]
+{top}
 
 [method.darl]
 policy_window = 10
 
-{schedule}"#
+{table}"#
     );
     let f = d.join("exp.toml");
     std::fs::write(&f, text).unwrap();

@@ -124,15 +124,18 @@ pub(crate) fn read_csv(file: &Path) -> Result<Table> {
         }
         let mut row = Vec::with_capacity(w);
         for (j, f) in rec.iter().enumerate() {
+            // A quoted field may hold a newline: shown escaped, the error
+            // stays one line.
+            let shown: String = f.escape_debug().take(40).collect();
             let v: f64 = f.parse().map_err(|_| {
                 anyhow::anyhow!(
-                    "`{path}`: line {line} column {}: `{f}` is not a number",
+                    "`{path}`: line {line} column {}: `{shown}` is not a number",
                     j + 1
                 )
             })?;
             if !v.is_finite() {
                 bail!(
-                    "`{path}`: line {line} column {}: `{f}` is not a finite number",
+                    "`{path}`: line {line} column {}: `{shown}` is not a finite number",
                     j + 1
                 );
             }
@@ -264,4 +267,66 @@ pub fn run(c: StatCmd) -> Result<()> {
     };
     emit(out);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::read_csv;
+    use proptest::prelude::*;
+
+    /// CSV-ish text: numbers (ordinary, huge, non-finite, malformed),
+    /// separators, quotes, blank lines, and arbitrary characters.
+    fn cell() -> impl Strategy<Value = String> {
+        prop_oneof![
+            (-1e3f64..1e3).prop_map(|v| v.to_string()),
+            Just("1e308".to_string()),
+            Just("-1e400".to_string()),
+            Just("nan".to_string()),
+            Just("inf".to_string()),
+            Just("".to_string()),
+            Just("\"1,2\"".to_string()),
+            "\\PC{0,6}",
+        ]
+    }
+
+    fn text() -> impl Strategy<Value = String> {
+        prop::collection::vec(prop::collection::vec(cell(), 0..5), 0..8).prop_map(|rows| {
+            rows.iter()
+                .map(|r| r.join(","))
+                .collect::<Vec<_>>()
+                .join("\n")
+        })
+    }
+
+    proptest! {
+        // A fixed seed: the same cases on every run (no unseeded randomness).
+        #![proptest_config(ProptestConfig {
+            cases: 128,
+            failure_persistence: None,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(16),
+            ..ProptestConfig::default()
+        })]
+
+        /// Issue 16's property suite for the CSV reader: any text is read or
+        /// refused with one line naming the line and column; nothing panics,
+        /// and a table read has rows of equal width and finite values only.
+        #[test]
+        fn the_csv_reader_reads_or_names_the_bad_cell(t in text()) {
+            let dir = std::env::temp_dir().join(format!("nsrl-csv-prop-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let p = dir.join("x.csv");
+            std::fs::write(&p, &t).unwrap();
+            match read_csv(&p) {
+                Ok(table) => {
+                    let w = table.rows.first().map_or(0, |r| r.len());
+                    prop_assert!(table.rows.iter().all(|r| r.len() == w));
+                    prop_assert!(table.rows.iter().flatten().all(|v| v.is_finite()));
+                }
+                Err(e) => {
+                    let m = format!("{e:#}");
+                    prop_assert!(!m.is_empty() && !m.contains('\n'), "{m:?}");
+                }
+            }
+        }
+    }
 }

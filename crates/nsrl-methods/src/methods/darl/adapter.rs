@@ -81,6 +81,23 @@ impl DarlAdapter {
     }
 }
 
+impl DarlAdapter {
+    /// [`DarlAdapter::new`] boxed as a method's adapter.
+    pub fn boxed(
+        memory_states: usize,
+        max_memories: usize,
+        norm_constraint: bool,
+        seed: u64,
+    ) -> Result<Box<dyn Adapter>> {
+        Ok(Box::new(Self::new(
+            memory_states,
+            max_memories,
+            norm_constraint,
+            seed,
+        )))
+    }
+}
+
 impl UpdateHook for DarlAdapter {
     fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> nsrl_agents::Result<()> {
         if self.memories.is_empty() {

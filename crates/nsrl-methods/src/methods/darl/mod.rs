@@ -163,12 +163,7 @@ impl GradientMethodDef for Darl {
         ctx: &RunContext<'_>,
         _: &dyn Learner,
     ) -> Result<Box<dyn Adapter>> {
-        Ok(Box::new(DarlAdapter::new(
-            o.memory_states,
-            o.max_memories,
-            o.norm_constraint,
-            ctx.seed,
-        )))
+        DarlAdapter::boxed(o.memory_states, o.max_memories, o.norm_constraint, ctx.seed)
     }
     fn thesis(&self, config: &ExperimentConfig, o: &DarlOptions, label: &str) -> Thesis {
         if !is_table31(config) {

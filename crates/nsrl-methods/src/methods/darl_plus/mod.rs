@@ -290,12 +290,7 @@ impl GradientMethodDef for DarlPlus {
         ctx: &RunContext<'_>,
         _: &dyn Learner,
     ) -> Result<Box<dyn Adapter>> {
-        Ok(Box::new(DarlAdapter::new(
-            o.memory_states,
-            o.max_memories,
-            o.norm_constraint,
-            ctx.seed,
-        )))
+        DarlAdapter::boxed(o.memory_states, o.max_memories, o.norm_constraint, ctx.seed)
     }
     fn presets(&self) -> Vec<Preset> {
         let with_noise = |name: &str, env: &str, methods: &[&str], s: &str, v: f64| {
