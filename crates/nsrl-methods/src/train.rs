@@ -39,7 +39,7 @@ use nsrl_envs::{SyncVectorEnv, VectorEnv};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ExperimentError, Result};
-use crate::gradient::METRICS;
+use crate::gradient::{metric_values, METRICS};
 use crate::run::folder::{write_atomic, EpisodeRow, FolderLock, RunLogs, RunRecord};
 
 /// The largest step budget of a run (about six days at PPO's speed here).
@@ -410,12 +410,12 @@ impl Trainer {
             self.logs.episodes.row(&row.line())?;
             push_recent(&mut self.recent, ep.ret);
         }
-        let m = metrics(&stats);
-        let mut line = format!("{update},{},{}", self.ppo.env_steps(), self.ppo.episodes());
-        for v in m {
-            line.push_str(&format!(",{v}"));
-        }
-        self.logs.updates.row(&line)?;
+        self.logs.update(
+            update,
+            self.ppo.env_steps(),
+            self.ppo.episodes(),
+            &metric_values(&stats),
+        )?;
         self.logs.flush()?;
         self.last = Some(stats);
         if update.is_multiple_of(self.spec.checkpoint_every) {
@@ -475,9 +475,13 @@ impl Trainer {
         Ok(r)
     }
 
+    /// The run's true change points, from the id's schedule (no second
+    /// environment, and no Python worker, is made for them).
     fn envs_change_points(&self) -> Vec<u64> {
-        nsrl_envs::registry::make(&self.spec.env, 0)
-            .map(|e| e.change_points())
+        nsrl_envs::registry::schedule_of(&self.spec.env, &Default::default())
+            .ok()
+            .flatten()
+            .map(|s| s.change_points)
             .unwrap_or_default()
     }
 }
@@ -485,20 +489,6 @@ impl Trainer {
 /// The per-update metrics of `nsrl train` (the same as `nsrl run`'s).
 fn metric_names() -> Vec<String> {
     METRICS.iter().map(|m| m.to_string()).collect()
-}
-
-fn metrics(s: &UpdateStats) -> [f64; 9] {
-    [
-        s.policy_loss,
-        s.value_loss,
-        s.entropy,
-        s.approx_kl,
-        s.clip_fraction,
-        s.explained_variance,
-        s.grad_norm,
-        s.learning_rate,
-        s.policy_change(),
-    ]
 }
 
 fn push_recent(q: &mut VecDeque<f64>, r: f64) {

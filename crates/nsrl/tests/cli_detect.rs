@@ -404,30 +404,17 @@ fn robust_set_accepts_comma_separated_pairs_and_names_type_errors() {
         &input,
     ]));
     assert_eq!(v.last().unwrap()["summary"], true);
-    fails_with(
-        &nsrl(&[
-            "detect",
-            "--detector",
-            "cusum",
-            "--set",
-            "h=abc",
-            "--input",
-            &input,
-        ]),
-        "`h`",
-    );
-    fails_with(
-        &nsrl(&[
-            "detect",
-            "--detector",
-            "cusum",
-            "--set",
-            "h=abc",
-            "--input",
-            &input,
-        ]),
-        "allowed: a number",
-    );
+    let typo = nsrl(&[
+        "detect",
+        "--detector",
+        "cusum",
+        "--set",
+        "h=abc",
+        "--input",
+        &input,
+    ]);
+    fails_with(&typo, "`h`");
+    fails_with(&typo, "allowed: a number");
     fails_with(
         &nsrl(&[
             "detect",

@@ -18,7 +18,7 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use nsrl_agents::hook::UpdateHook;
-use nsrl_agents::learner::Learner;
+use nsrl_agents::learner::{Learner, UpdateStats};
 use nsrl_agents::ppo::{LrHorizon, Ppo};
 use nsrl_agents::rollout::Rollout;
 use nsrl_envs::vector::VectorEnv;
@@ -153,6 +153,21 @@ pub const METRICS: [&str; 9] = [
     "charts/policy_change",
 ];
 
+/// One update's [`METRICS`], in their order.
+pub fn metric_values(s: &UpdateStats) -> Vec<f64> {
+    vec![
+        s.policy_loss,
+        s.value_loss,
+        s.entropy,
+        s.approx_kl,
+        s.clip_fraction,
+        s.explained_variance,
+        s.grad_norm,
+        s.learning_rate,
+        s.policy_change(),
+    ]
+}
+
 /// The generic driver: one learner, one detector, one adapter.
 pub struct GradientMethod {
     learner: Box<dyn Learner>,
@@ -225,17 +240,7 @@ impl Method for GradientMethod {
         self.previous = Some(rollout);
         Ok(StepReport {
             updates: update,
-            metrics: Some(vec![
-                stats.policy_loss,
-                stats.value_loss,
-                stats.entropy,
-                stats.approx_kl,
-                stats.clip_fraction,
-                stats.explained_variance,
-                stats.grad_norm,
-                stats.learning_rate,
-                d_c,
-            ]),
+            metrics: Some(metric_values(&stats)),
             detection,
         })
     }

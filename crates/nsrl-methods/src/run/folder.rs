@@ -262,6 +262,21 @@ impl RunLogs {
         })
     }
 
+    /// Logs one update's row of `updates.csv`.
+    pub fn update(
+        &mut self,
+        update: u64,
+        env_step: u64,
+        episodes: u64,
+        metrics: &[f64],
+    ) -> Result<()> {
+        let mut line = format!("{update},{env_step},{episodes}");
+        for v in metrics {
+            line.push_str(&format!(",{v}"));
+        }
+        self.updates.row(&line)
+    }
+
     /// [`ReplayLog::skip_kept`] on all three.
     pub fn skip_kept(&mut self) {
         self.episodes.skip_kept();

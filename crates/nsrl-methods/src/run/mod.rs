@@ -236,11 +236,7 @@ pub fn run_one(
         }
         let env_step = rec.env_steps();
         if let Some(m) = &report.metrics {
-            let mut line = format!("{updates},{env_step},{episodes}");
-            for v in m {
-                line.push_str(&format!(",{v}"));
-            }
-            logs.updates.row(&line)?;
+            logs.update(updates, env_step, episodes, m)?;
         }
         if let Some(d) = report.detection {
             logs.detections.row(&format!(
