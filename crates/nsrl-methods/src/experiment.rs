@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use nsrl_eval::summary::{summarize_method, RunOutcome, Summary};
 
+use crate::backend::{self, Backend};
 use crate::config::ExperimentConfig;
 use crate::error::{ExperimentError, Result};
 use crate::registry::{MethodSpec, Registry};
@@ -43,10 +44,36 @@ pub fn reached_change_points(cfg: &ExperimentConfig) -> Result<Vec<u64>> {
 /// against the budget, and what `out` already holds. Returns the change
 /// points that will be scored.
 pub fn check_experiment(reg: &Registry, cfg: &ExperimentConfig, out: &Path) -> Result<Vec<u64>> {
+    check_experiment_on(reg, cfg, out, Backend::Local)
+}
+
+/// [`check_experiment`] for a run by `backend`: `out` must also be free or
+/// owned by it ([`backend::check_owner`]).
+pub fn check_experiment_on(
+    reg: &Registry,
+    cfg: &ExperimentConfig,
+    out: &Path,
+    backend: Backend,
+) -> Result<Vec<u64>> {
     reg.check(cfg)?;
     let cps = reached_change_points(cfg)?;
+    backend::check_owner(out, backend)?;
     run::check_folder(reg, cfg, out)?;
     Ok(cps)
+}
+
+/// Reads and checks the experiment of a folder made by `nsrl run` (its
+/// `experiment.toml`).
+pub fn load_experiment(reg: &Registry, dir: &Path) -> Result<ExperimentConfig> {
+    let p = dir.join("experiment.toml");
+    let text = std::fs::read_to_string(&p).map_err(|e| ExperimentError::Io {
+        path: p.display().to_string(),
+        message: format!("{e} (is this an experiment folder made by `nsrl run`?)"),
+    })?;
+    let named = |e: ExperimentError| ExperimentError::Invalid(format!("{}: {e}", p.display()));
+    let cfg = ExperimentConfig::from_toml(&text).map_err(named)?;
+    reg.check(&cfg).map_err(named)?;
+    Ok(cfg)
 }
 
 /// Runs (or resumes) one experiment into `out` and writes its summary and
@@ -64,6 +91,7 @@ pub fn run_experiment(
     let t0 = Instant::now();
     let _lock = FolderLock::acquire(out)?;
     let cps = check_experiment(reg, cfg, out)?;
+    backend::claim(out, Backend::Local)?;
     write_atomic(&out.join("experiment.toml"), cfg.to_toml()?.as_bytes())?;
     let results = run::run_all(reg, cfg, out, jobs, progress)?;
     let s = summarize(reg, cfg, &results, &cps, t0.elapsed().as_secs_f64());
@@ -74,14 +102,7 @@ pub fn run_experiment(
 /// Rebuilds the summary and report of an experiment folder from its
 /// finished runs.
 pub fn rebuild_report(reg: &Registry, dir: &Path) -> Result<Summary> {
-    let p = dir.join("experiment.toml");
-    let text = std::fs::read_to_string(&p).map_err(|e| ExperimentError::Io {
-        path: p.display().to_string(),
-        message: format!("{e} (is this an experiment folder made by `nsrl run`?)"),
-    })?;
-    let named = |e: ExperimentError| ExperimentError::Invalid(format!("{}: {e}", p.display()));
-    let cfg = ExperimentConfig::from_toml(&text).map_err(named)?;
-    reg.check(&cfg).map_err(named)?;
+    let cfg = load_experiment(reg, dir)?;
     let cps = reached_change_points(&cfg)?;
     let _lock = FolderLock::acquire(dir)?;
     let mut results = Vec::new();
@@ -106,6 +127,7 @@ pub fn rebuild_report(reg: &Registry, dir: &Path) -> Result<Summary> {
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|v| v.get("wall_s").and_then(|w| w.as_f64()))
+        .or_else(|| backend::since_first_submission(dir))
         .unwrap_or(f64::NAN);
     let s = summarize(reg, &cfg, &results, &cps, wall_s);
     write_summary(dir, &s)?;

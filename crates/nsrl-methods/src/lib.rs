@@ -14,7 +14,8 @@
 //! The **runner** ([`run`]) owns the environments, the run folders, resume,
 //! progress and scoring, and drives one `dyn Method` per run;
 //! [`experiment`] runs methods × seeds of an [`ExperimentConfig`] and writes
-//! the summary and report ([`nsrl_eval::summary`]).
+//! the summary and report ([`nsrl_eval::summary`]); [`backend`] runs the
+//! same runs as a Slurm job array instead.
 //!
 //! Layers, one way: `nsrl` (command line) → `nsrl-methods` → `nsrl-agents`
 //! / `nsrl-detect` / `nsrl-envs` / `nsrl-eval`. Inside this crate:
@@ -36,6 +37,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod backend;
 pub mod config;
 pub mod episodes;
 pub mod error;

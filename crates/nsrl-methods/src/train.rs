@@ -10,6 +10,8 @@
 //!   episodes is checked per rollout, so the last rollout may add a few
 //!   episodes beyond it;
 //! * `detections.csv` — empty (a plain learner declares no change);
+//! * `tb/` — the same rows as TensorBoard scalars
+//!   ([`crate::run::folder::RunLogs`]);
 //! * `checkpoint/state.safetensors` — the learner
 //!   ([`nsrl_agents::checkpoint`]) plus the run's action log, written every
 //!   `checkpoint_every` updates and at the end;
@@ -23,8 +25,9 @@
 //! steps in well under a microsecond), checks that the observations reached
 //! equal the saved ones bit for bit (an error otherwise: a non-deterministic
 //! environment), truncates `episodes.csv` and `updates.csv` to the
-//! checkpoint's counts and continues. A resumed run writes the same logs as
-//! an uninterrupted one.
+//! checkpoint's counts, rewrites the event file in `tb/` from the rows kept
+//! and continues. A resumed run writes the same logs as an uninterrupted
+//! one (the event file differs only in its wall times).
 //!
 //! [`Env`]: nsrl_envs::Env
 
@@ -407,7 +410,7 @@ impl Trainer {
                 ret: ep.ret,
                 length: ep.length,
             };
-            self.logs.episodes.row(&row.line())?;
+            self.logs.episode(&row)?;
             push_recent(&mut self.recent, ep.ret);
         }
         self.logs.update(

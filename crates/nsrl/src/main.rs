@@ -36,6 +36,12 @@ enum Command {
     Run(cmd::run::RunArgs),
     /// Rebuild the report of an experiment folder.
     Report(cmd::run::ReportArgs),
+    /// The state of every run of an experiment folder (exit code 0 when all
+    /// are done).
+    Status(cmd::status::StatusArgs),
+    /// Run some runs of an experiment folder (what a Slurm array task runs).
+    #[command(hide = true)]
+    RunTask(cmd::run_task::RunTaskArgs),
     /// Benchmarks (speed and memory).
     #[command(subcommand)]
     Bench(cmd::bench::BenchCmd),
@@ -110,6 +116,8 @@ fn main() {
         Command::Eval(c) => cmd::eval::run(c),
         Command::Run(a) => cmd::run::run(a),
         Command::Report(a) => cmd::run::report(a),
+        Command::Status(a) => cmd::status::run(a),
+        Command::RunTask(a) => cmd::run_task::run(a),
         Command::Bench(c) => cmd::bench::run(c),
     };
     if let Err(e) = result {

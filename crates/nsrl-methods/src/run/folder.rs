@@ -11,11 +11,14 @@
 //!   `losses/approx_kl`, `charts/learning_rate`, ...);
 //! * `detections.csv`: [`DETECTIONS_HEADER`], one row per declared change
 //!   (`episode` = episodes finished when it was declared);
+//! * `tb/events.out.tfevents.0.nsrl` ([`TB_DIR`], [`TB_FILE`]): the same
+//!   rows as TensorBoard scalars (see [`RunLogs`]);
 //! * `run.json`: written last, atomically: marks the run finished.
 //!
 //! Logs are appended and flushed as rows are produced, so a killed run
 //! keeps every row it wrote; whole files are replaced only atomically
-//! ([`write_atomic`]).
+//! ([`write_atomic`]). The event file is the exception: it is derived from
+//! the CSV files and rewritten from them whenever the logs are opened.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
@@ -23,6 +26,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::tensorboard::EventWriter;
 use crate::error::{ExperimentError, Result};
 
 /// The header of `episodes.csv`.
@@ -33,6 +37,21 @@ pub const DETECTIONS_HEADER: &str =
     "update,episode,env_step,detect/p_value,detect/score,detect/extent";
 /// The first columns of `updates.csv` (the method's metrics follow).
 pub const UPDATES_PREFIX: &str = "update,env_step,episodes";
+/// The folder of a run's TensorBoard event file.
+pub const TB_DIR: &str = "tb";
+/// The name of a run's TensorBoard event file in [`TB_DIR`]. TensorBoard's
+/// own writers name the file `events.out.tfevents.<seconds>.<host>`; its
+/// readers need only `tfevents` in the name. A fixed name keeps a run
+/// folder's set of files independent of when and where it ran, and lets a
+/// resumed run replace the file instead of adding a second one, which
+/// TensorBoard would merge with the first (every scalar twice).
+pub const TB_FILE: &str = "events.out.tfevents.0.nsrl";
+/// The TensorBoard tag of the hidden stage of each episode: ground truth,
+/// which no method sees.
+pub const TAG_STAGE: &str = "ground_truth/stage";
+/// The TensorBoard tag with one point per declared change (at its env
+/// step; the value is the `episode` column of `detections.csv`).
+pub const TAG_CHANGE: &str = "detect/change";
 
 /// One finished episode, as logged.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +77,77 @@ impl EpisodeRow {
             "{},{},{},{},{},{}",
             self.episode, self.env_step, self.update, self.stage, self.ret, self.length
         )
+    }
+
+    /// Parses a CSV line written by [`EpisodeRow::line`].
+    pub fn parse(line: &str) -> Option<Self> {
+        let f: Vec<&str> = line.split(',').collect();
+        match f[..] {
+            [episode, env_step, update, stage, ret, length] => Some(Self {
+                episode: episode.parse().ok()?,
+                env_step: env_step.parse().ok()?,
+                update: update.parse().ok()?,
+                stage: stage.parse().ok()?,
+                ret: ret.parse().ok()?,
+                length: length.parse().ok()?,
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// One declared change, as logged (`detections.csv`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectionRow {
+    /// Updates done when it was declared.
+    pub update: u64,
+    /// Episodes finished when it was declared.
+    pub episode: u64,
+    /// Env steps of the run when it was declared.
+    pub env_step: u64,
+    /// The detector's p-value, if it tests.
+    pub p_value: Option<f64>,
+    /// Its score (statistic).
+    pub score: Option<f64>,
+    /// Its extent.
+    pub extent: Option<f64>,
+}
+
+impl DetectionRow {
+    /// The CSV line (no newline; `None` is an empty field).
+    pub fn line(&self) -> String {
+        format!(
+            "{},{},{},{},{},{}",
+            self.update,
+            self.episode,
+            self.env_step,
+            opt(self.p_value),
+            opt(self.score),
+            opt(self.extent)
+        )
+    }
+
+    /// Parses a CSV line written by [`DetectionRow::line`].
+    pub fn parse(line: &str) -> Option<Self> {
+        let field = |s: &str| -> Option<Option<f64>> {
+            if s.is_empty() {
+                Some(None)
+            } else {
+                s.parse().ok().map(Some)
+            }
+        };
+        let f: Vec<&str> = line.split(',').collect();
+        match f[..] {
+            [update, episode, env_step, p, score, extent] => Some(Self {
+                update: update.parse().ok()?,
+                episode: episode.parse().ok()?,
+                env_step: env_step.parse().ok()?,
+                p_value: field(p)?,
+                score: field(score)?,
+                extent: field(extent)?,
+            }),
+            _ => None,
+        }
     }
 }
 
@@ -204,6 +294,12 @@ impl ReplayLog {
         &self.existing
     }
 
+    /// Whether the next [`ReplayLog::row`] is checked against a kept row
+    /// (rather than appended).
+    pub fn replaying(&self) -> bool {
+        self.pos < self.existing.len()
+    }
+
     /// Treats the kept rows as done: later rows are appended after them
     /// unchecked (a run continued from a checkpoint, not rerun).
     pub fn skip_kept(&mut self) {
@@ -236,33 +332,162 @@ impl ReplayLog {
     }
 }
 
-/// The logs of one run folder.
+/// The logs of one run folder: the three CSV files and the TensorBoard
+/// event file that mirrors them, written through one place so that both
+/// `nsrl run` and `nsrl train` get all four.
+///
+/// **The event file** (`tb/events.out.tfevents.0.nsrl`) holds, at step =
+/// the row's `env_step`:
+///
+/// * per episode: `charts/episodic_return`, `charts/episodic_length` and
+///   [`TAG_STAGE`] (`ground_truth/stage`, the hidden stage: what a method
+///   must detect, never shown to it);
+/// * per update: every metric column of `updates.csv` under its column name
+///   (`losses/policy_loss`, `losses/approx_kl`, `charts/learning_rate`, ...);
+/// * per declared change: `detect/p_value`, `detect/score`, `detect/extent`
+///   (those the detector reports) and [`TAG_CHANGE`] (`detect/change`, the
+///   `episode` column).
+///
+/// Each value is the CSV's `f64` rounded to `f32` (the type of a TensorBoard
+/// scalar). The event file is derived from the CSV files: opening the logs
+/// rewrites it from the rows kept there (so a resumed run, rerun or
+/// continued from a checkpoint, ends with each row's scalars exactly once),
+/// and after that only rows appended to the CSV files add events; a row a
+/// rerun regenerates and checks is already in the event file. Events are
+/// flushed with every update and declared change; a killed run loses at
+/// most the episodes since its last update there, which the next opening
+/// restores from `episodes.csv`. `wall_time` is the time of writing.
 pub struct RunLogs {
-    /// `episodes.csv`.
-    pub episodes: ReplayLog,
-    /// `updates.csv`.
-    pub updates: ReplayLog,
-    /// `detections.csv`.
-    pub detections: ReplayLog,
+    episodes: ReplayLog,
+    updates: ReplayLog,
+    detections: ReplayLog,
+    metrics: Vec<String>,
+    tb: EventWriter,
 }
 
 impl RunLogs {
-    /// Opens the three logs of `dir`; `metrics` are the names of the
-    /// per-update metrics.
+    /// Opens the three logs of `dir` and rewrites its event file from their
+    /// rows; `metrics` are the names of the per-update metrics.
     pub fn open(dir: &Path, metrics: &[String]) -> Result<Self> {
         let mut uh = String::from(UPDATES_PREFIX);
         for m in metrics {
             uh.push(',');
             uh.push_str(m);
         }
-        Ok(Self {
-            episodes: ReplayLog::open(&dir.join("episodes.csv"), EPISODES_HEADER)?,
-            updates: ReplayLog::open(&dir.join("updates.csv"), &uh)?,
-            detections: ReplayLog::open(&dir.join("detections.csv"), DETECTIONS_HEADER)?,
-        })
+        let episodes = ReplayLog::open(&dir.join("episodes.csv"), EPISODES_HEADER)?;
+        let updates = ReplayLog::open(&dir.join("updates.csv"), &uh)?;
+        let detections = ReplayLog::open(&dir.join("detections.csv"), DETECTIONS_HEADER)?;
+        let tb_dir = dir.join(TB_DIR);
+        std::fs::create_dir_all(&tb_dir).map_err(|e| ExperimentError::io(&tb_dir, e))?;
+        let tb = EventWriter::create(&tb_dir.join(TB_FILE))?;
+        let mut logs = Self {
+            episodes,
+            updates,
+            detections,
+            metrics: metrics.to_vec(),
+            tb,
+        };
+        logs.board_kept_rows()?;
+        logs.tb.flush()?;
+        Ok(logs)
     }
 
-    /// Logs one update's row of `updates.csv`.
+    /// Writes the events of every kept row, in the order the run produced
+    /// them (by env step; at one env step episodes, then the update, then a
+    /// declared change).
+    fn board_kept_rows(&mut self) -> Result<()> {
+        enum Kept {
+            Episode(EpisodeRow),
+            Update(u64, Vec<f64>),
+            Detection(DetectionRow),
+        }
+        let bad = |log: &ReplayLog, i: usize| {
+            ExperimentError::Resume(format!(
+                "{} line {}: `{}` is not a row of this file; start the run afresh",
+                log.path.display(),
+                i + 2,
+                log.existing[i]
+            ))
+        };
+        let mut kept: Vec<(u64, u8, Kept)> = Vec::new();
+        for (i, l) in self.episodes.kept().iter().enumerate() {
+            let r = EpisodeRow::parse(l).ok_or_else(|| bad(&self.episodes, i))?;
+            kept.push((r.env_step, 0, Kept::Episode(r)));
+        }
+        for (i, l) in self.updates.kept().iter().enumerate() {
+            let f: Vec<&str> = l.split(',').collect();
+            let parsed = (f.len() == 3 + self.metrics.len())
+                .then(|| {
+                    let env_step: u64 = f[1].parse().ok()?;
+                    let values: Option<Vec<f64>> = f[3..].iter().map(|v| v.parse().ok()).collect();
+                    Some((env_step, values?))
+                })
+                .flatten();
+            let (env_step, values) = parsed.ok_or_else(|| bad(&self.updates, i))?;
+            kept.push((env_step, 1, Kept::Update(env_step, values)));
+        }
+        for (i, l) in self.detections.kept().iter().enumerate() {
+            let r = DetectionRow::parse(l).ok_or_else(|| bad(&self.detections, i))?;
+            kept.push((r.env_step, 2, Kept::Detection(r)));
+        }
+        kept.sort_by_key(|(step, kind, _)| (*step, *kind));
+        for (_, _, k) in kept {
+            match k {
+                Kept::Episode(r) => self.board_episode(&r)?,
+                Kept::Update(step, v) => self.board_update(step, &v)?,
+                Kept::Detection(r) => self.board_detection(&r)?,
+            }
+        }
+        Ok(())
+    }
+
+    fn board_episode(&mut self, r: &EpisodeRow) -> Result<()> {
+        self.tb.scalars(
+            tb_step(r.env_step),
+            &[
+                ("charts/episodic_return", r.ret as f32),
+                ("charts/episodic_length", r.length as f32),
+                (TAG_STAGE, r.stage as f32),
+            ],
+        )
+    }
+
+    fn board_update(&mut self, env_step: u64, metrics: &[f64]) -> Result<()> {
+        let values: Vec<(&str, f32)> = self
+            .metrics
+            .iter()
+            .zip(metrics)
+            .map(|(n, v)| (n.as_str(), *v as f32))
+            .collect();
+        self.tb.scalars(tb_step(env_step), &values)
+    }
+
+    fn board_detection(&mut self, r: &DetectionRow) -> Result<()> {
+        let mut values = vec![(TAG_CHANGE, r.episode as f32)];
+        for (tag, v) in [
+            ("detect/p_value", r.p_value),
+            ("detect/score", r.score),
+            ("detect/extent", r.extent),
+        ] {
+            if let Some(v) = v {
+                values.push((tag, v as f32));
+            }
+        }
+        self.tb.scalars(tb_step(r.env_step), &values)
+    }
+
+    /// Logs one finished episode (`episodes.csv` and its scalars).
+    pub fn episode(&mut self, row: &EpisodeRow) -> Result<()> {
+        let new = !self.episodes.replaying();
+        self.episodes.row(&row.line())?;
+        if new {
+            self.board_episode(row)?;
+        }
+        Ok(())
+    }
+
+    /// Logs one update's row of `updates.csv` and its scalars, and flushes
+    /// the event file.
     pub fn update(
         &mut self,
         update: u64,
@@ -274,22 +499,47 @@ impl RunLogs {
         for v in metrics {
             line.push_str(&format!(",{v}"));
         }
-        self.updates.row(&line)
+        let new = !self.updates.replaying();
+        self.updates.row(&line)?;
+        if new {
+            self.board_update(env_step, metrics)?;
+            self.tb.flush()?;
+        }
+        Ok(())
     }
 
-    /// [`ReplayLog::skip_kept`] on all three.
+    /// Logs one declared change (`detections.csv` and its scalars), and
+    /// flushes the event file.
+    pub fn detection(&mut self, row: &DetectionRow) -> Result<()> {
+        let new = !self.detections.replaying();
+        self.detections.row(&row.line())?;
+        if new {
+            self.board_detection(row)?;
+            self.tb.flush()?;
+        }
+        Ok(())
+    }
+
+    /// [`ReplayLog::skip_kept`] on all three (the event file already holds
+    /// the kept rows).
     pub fn skip_kept(&mut self) {
         self.episodes.skip_kept();
         self.updates.skip_kept();
         self.detections.skip_kept();
     }
 
-    /// Flushes all three.
+    /// Flushes all four files.
     pub fn flush(&mut self) -> Result<()> {
         self.episodes.flush()?;
         self.updates.flush()?;
-        self.detections.flush()
+        self.detections.flush()?;
+        self.tb.flush()
     }
+}
+
+/// An env step as a TensorBoard step (an `int64`).
+fn tb_step(env_step: u64) -> i64 {
+    i64::try_from(env_step).unwrap_or(i64::MAX)
 }
 
 /// `Some(v)` as `v`, `None` as an empty field.
@@ -345,6 +595,7 @@ pub fn read_run(dir: &Path) -> Result<RunResult> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run::tensorboard::read_scalars;
 
     #[test]
     fn a_locked_folder_is_refused_with_its_owner() {
@@ -358,6 +609,155 @@ mod tests {
         drop(first);
         let again = FolderLock::acquire(&dir).unwrap();
         drop(again);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn episode(i: u64) -> EpisodeRow {
+        EpisodeRow {
+            episode: i,
+            env_step: 10 * (i + 1),
+            update: i / 2,
+            stage: (i / 3) as usize,
+            ret: 0.1 + i as f64,
+            length: 10,
+        }
+    }
+
+    /// Logs episodes `0..n` with an update after every second one and a
+    /// change declared at the second update.
+    fn log_run(logs: &mut RunLogs, n: u64) {
+        for i in 0..n {
+            logs.episode(&episode(i)).unwrap();
+            if i % 2 == 1 {
+                let u = i / 2 + 1;
+                logs.update(u, 10 * (i + 1), i + 1, &[1.0 / 3.0, -(u as f64)])
+                    .unwrap();
+                if u == 2 {
+                    logs.detection(&DetectionRow {
+                        update: u,
+                        episode: i + 1,
+                        env_step: 10 * (i + 1),
+                        p_value: Some(1e-7),
+                        score: None,
+                        extent: Some(0.5),
+                    })
+                    .unwrap();
+                }
+            }
+        }
+        logs.flush().unwrap();
+    }
+
+    #[test]
+    fn rows_parse_back_from_their_lines() {
+        let e = episode(4);
+        assert_eq!(EpisodeRow::parse(&e.line()), Some(e));
+        let d = DetectionRow {
+            update: 3,
+            episode: 9,
+            env_step: 1000,
+            p_value: None,
+            score: Some(2.5),
+            extent: None,
+        };
+        assert_eq!(d.line(), "3,9,1000,,2.5,");
+        assert_eq!(DetectionRow::parse(&d.line()), Some(d));
+        assert_eq!(EpisodeRow::parse("1,2,3"), None);
+        assert_eq!(DetectionRow::parse("1,2,3,x,,"), None);
+    }
+
+    #[test]
+    fn the_event_file_holds_each_row_once_however_the_run_resumes() {
+        let dir = std::env::temp_dir().join(format!("nsrl-runlogs-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let metrics = ["losses/a".to_string(), "losses/b".to_string()];
+        let tb = dir.join(TB_DIR).join(TB_FILE);
+        let mut logs = RunLogs::open(&dir, &metrics).unwrap();
+        log_run(&mut logs, 6);
+        drop(logs);
+        let whole = read_scalars(&tb);
+        // 6 episodes, 3 updates, 1 detection, in the order they were logged.
+        assert_eq!(whole.len(), 10);
+        assert_eq!(
+            whole[0],
+            (
+                10,
+                vec![
+                    ("charts/episodic_return".into(), 0.1f32),
+                    ("charts/episodic_length".into(), 10.0),
+                    ("ground_truth/stage".into(), 0.0),
+                ]
+            )
+        );
+        assert_eq!(
+            whole[2],
+            (
+                20,
+                vec![
+                    ("losses/a".into(), (1.0f64 / 3.0) as f32),
+                    ("losses/b".into(), -1.0)
+                ]
+            )
+        );
+        assert_eq!(
+            whole[6],
+            (
+                40,
+                vec![
+                    ("detect/change".into(), 4.0),
+                    ("detect/p_value".into(), 1e-7f32),
+                    ("detect/extent".into(), 0.5),
+                ]
+            )
+        );
+
+        // A rerun from the seed: the kept rows are written at opening (by
+        // env step, which is the order they were logged in) and not again
+        // when regenerated.
+        let mut logs = RunLogs::open(&dir, &metrics).unwrap();
+        log_run(&mut logs, 6);
+        drop(logs);
+        let rerun = read_scalars(&tb);
+        assert_eq!(rerun, whole);
+
+        // Killed after 3 episodes (the event file had them all), rerun.
+        let cut = |name: &str, n: usize| {
+            let p = dir.join(name);
+            let t = std::fs::read_to_string(&p).unwrap();
+            let keep: Vec<&str> = t.lines().take(n + 1).collect();
+            std::fs::write(&p, keep.join("\n") + "\n").unwrap();
+        };
+        cut("episodes.csv", 3);
+        cut("updates.csv", 1);
+        cut("detections.csv", 0);
+        let mut logs = RunLogs::open(&dir, &metrics).unwrap();
+        assert_eq!(read_scalars(&tb).len(), 4);
+        log_run(&mut logs, 6);
+        drop(logs);
+        assert_eq!(read_scalars(&tb), whole);
+
+        // Continued from a checkpoint: kept rows skipped, new ones appended.
+        let mut logs = RunLogs::open(&dir, &metrics).unwrap();
+        logs.skip_kept();
+        for i in 6..8 {
+            logs.episode(&episode(i)).unwrap();
+        }
+        logs.flush().unwrap();
+        drop(logs);
+        let cont = read_scalars(&tb);
+        assert_eq!(cont.len(), 12);
+        assert_eq!(cont[..10], whole[..]);
+        assert_eq!(cont[11].0, 80);
+
+        // A kept row that is not a row of its file is refused, naming it.
+        std::fs::write(
+            dir.join("episodes.csv"),
+            format!("{EPISODES_HEADER}\n0,10,0,0,x,10\n"),
+        )
+        .unwrap();
+        let e = RunLogs::open(&dir, &metrics).err().unwrap().to_string();
+        assert!(e.contains("episodes.csv line 2"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -18,6 +18,7 @@
 pub mod folder;
 pub mod progress;
 pub mod recorder;
+pub mod tensorboard;
 
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -32,7 +33,7 @@ use crate::config::ExperimentConfig;
 use crate::error::{ExperimentError, Result};
 use crate::method::RunContext;
 use crate::registry::{MethodSpec, Registry};
-use folder::{opt, read_run, write_atomic, EpisodeRow, RunLogs, RunRecord, RunResult};
+use folder::{read_run, write_atomic, DetectionRow, EpisodeRow, RunLogs, RunRecord, RunResult};
 pub use progress::{NoProgress, Progress, RunProgress};
 use recorder::Recorder;
 
@@ -229,7 +230,7 @@ pub fn run_one(
                     ret: f.end.ret,
                     length: f.end.length,
                 };
-                logs.episodes.row(&row.line())?;
+                logs.episode(&row)?;
                 returns.push(f.end.ret);
                 episodes += 1;
             }
@@ -239,12 +240,14 @@ pub fn run_one(
             logs.update(updates, env_step, episodes, m)?;
         }
         if let Some(d) = report.detection {
-            logs.detections.row(&format!(
-                "{updates},{episodes},{env_step},{},{},{}",
-                opt(d.p_value),
-                opt(d.score),
-                opt(d.extent)
-            ))?;
+            logs.detection(&DetectionRow {
+                update: updates,
+                episode: episodes,
+                env_step,
+                p_value: d.p_value,
+                score: d.score,
+                extent: d.extent,
+            })?;
             detections.push(episodes);
         }
         progress.update(

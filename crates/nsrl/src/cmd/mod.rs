@@ -18,7 +18,9 @@ pub mod detect;
 pub mod env;
 pub mod eval;
 pub mod run;
+pub mod run_task;
 pub mod stat;
+pub mod status;
 pub mod train;
 
 /// Ends the program after a failed write to stdout: quietly with exit code 0

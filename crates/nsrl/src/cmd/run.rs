@@ -1,6 +1,8 @@
 //! `nsrl run` and `nsrl report`: experiments (methods × seeds) and their
 //! reports. With no arguments `nsrl run` runs the `chapter3-cartpole` preset
 //! at a reduced seed count that finishes in a few minutes on two cores.
+//! With `--backend slurm` it submits the runs to a Slurm cluster instead
+//! ([`nsrl_methods::backend::slurm`]).
 
 use std::path::{Path, PathBuf};
 
@@ -8,6 +10,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use nsrl_eval::summary::Summary;
+use nsrl_methods::backend::slurm::{self, SlurmOptions, Submitted};
 use nsrl_methods::registry::Registry;
 use nsrl_methods::run::{Progress, RunProgress};
 use nsrl_methods::{experiment, ExperimentConfig};
@@ -113,6 +116,82 @@ pub struct RunArgs {
     /// List presets and methods and exit.
     #[arg(long)]
     pub list: bool,
+    /// Where the runs execute: `local` (this machine) or `slurm` (a job
+    /// array submitted with sbatch, one task per run; `nsrl status DIR`
+    /// follows it).
+    #[arg(long, value_enum, default_value_t = BackendArg::Local)]
+    pub backend: BackendArg,
+    /// Slurm: the partition (default: the cluster's default partition).
+    #[arg(long, help_heading = "Slurm (--backend slurm)")]
+    pub partition: Option<String>,
+    /// Slurm: each task's time limit (sbatch --time: MM, HH:MM:SS, D-HH, ...).
+    #[arg(long, help_heading = "Slurm (--backend slurm)")]
+    pub time: Option<String>,
+    /// Slurm: CPUs per task (default 1: a run uses one core).
+    #[arg(long, help_heading = "Slurm (--backend slurm)")]
+    pub cpus_per_task: Option<u32>,
+    /// Slurm: memory per task (sbatch --mem: 4G, 500M, ...).
+    #[arg(long, help_heading = "Slurm (--backend slurm)")]
+    pub mem: Option<String>,
+    /// Slurm: one more sbatch argument, as given (repeatable:
+    /// --sbatch-arg=--qos=high --sbatch-arg=--account=lab).
+    #[arg(
+        long = "sbatch-arg",
+        allow_hyphen_values = true,
+        help_heading = "Slurm (--backend slurm)"
+    )]
+    pub sbatch_arg: Vec<String>,
+    /// Slurm: runs per array task, run one after the other (default 1).
+    #[arg(long, help_heading = "Slurm (--backend slurm)")]
+    pub runs_per_task: Option<usize>,
+}
+
+/// `--backend`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BackendArg {
+    /// This machine.
+    Local,
+    /// A Slurm cluster.
+    Slurm,
+}
+
+impl RunArgs {
+    /// The Slurm options given (for `--backend slurm`).
+    fn slurm_options(&self) -> SlurmOptions {
+        SlurmOptions {
+            partition: self.partition.clone(),
+            time: self.time.clone(),
+            cpus_per_task: self.cpus_per_task,
+            mem: self.mem.clone(),
+            sbatch_args: self.sbatch_arg.clone(),
+            runs_per_task: self.runs_per_task,
+        }
+    }
+
+    /// Refuses flags that the chosen backend does not take.
+    fn check_backend_flags(&self) -> anyhow::Result<()> {
+        let slurm_flags = [
+            ("--partition", self.partition.is_some()),
+            ("--time", self.time.is_some()),
+            ("--cpus-per-task", self.cpus_per_task.is_some()),
+            ("--mem", self.mem.is_some()),
+            ("--sbatch-arg", !self.sbatch_arg.is_empty()),
+            ("--runs-per-task", self.runs_per_task.is_some()),
+        ];
+        match self.backend {
+            BackendArg::Local => {
+                if let Some((f, _)) = slurm_flags.iter().find(|(_, given)| *given) {
+                    bail!("{f} is an option of --backend slurm; add --backend slurm or drop {f}");
+                }
+            }
+            BackendArg::Slurm => {
+                if self.jobs.is_some() {
+                    bail!("--jobs is an option of --backend local; with --backend slurm every run is a task of its own (--runs-per-task groups them)");
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// `nsrl report` arguments.
@@ -221,6 +300,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         print_list(&reg);
         return Ok(());
     }
+    a.check_backend_flags()?;
     let bars = Bars::new()?;
     let jobs = jobs(a.jobs)?;
     if let Some(dir) = &a.resume {
@@ -234,6 +314,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             bail!("--resume runs the experiment as it was started; drop --seeds, --episodes and --methods");
         }
         apply(&reg, &mut cfg, &a, false)?;
+        if a.backend == BackendArg::Slurm {
+            return submit(&reg, &cfg, dir, &a);
+        }
         let s = experiment::run_experiment(&reg, &cfg, dir, jobs, &bars)?;
         finish(&s, dir);
         return Ok(());
@@ -261,6 +344,10 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             (Some(o), true) => o.join(&cfg.name),
             (None, _) => PathBuf::from("runs").join(&cfg.name),
         };
+        if a.backend == BackendArg::Slurm {
+            submit(&reg, &cfg, &out, &a)?;
+            continue;
+        }
         experiment::check_experiment(&reg, &cfg, &out)?;
         let runs = cfg.methods.len() * cfg.seeds;
         let est = reg
@@ -284,6 +371,44 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         let s = experiment::run_experiment(&reg, &cfg, &out, jobs, &bars)?;
         finish(&s, &out);
         eprintln!("{}: {:.0} s", cfg.name, s.wall_s);
+    }
+    Ok(())
+}
+
+/// `--backend slurm`: submits the experiment's unfinished runs from `dir`.
+fn submit(reg: &Registry, cfg: &ExperimentConfig, dir: &Path, a: &RunArgs) -> anyhow::Result<()> {
+    let nsrl = slurm::this_binary()?;
+    match slurm::submit(reg, cfg, dir, &a.slurm_options(), &nsrl)? {
+        Submitted::Jobs {
+            submission,
+            runs,
+            kept,
+        } => {
+            let kept = if kept > 0 {
+                format!(" ({kept} finished run(s) kept)")
+            } else {
+                String::new()
+            };
+            super::emit(format_args!(
+                "{}: submitted {runs} run(s) in {} task(s) as Slurm job {}{kept}; the report job {} runs after them",
+                cfg.name,
+                submission.tasks.len(),
+                submission.array_job,
+                submission.report_job.as_deref().unwrap_or("-"),
+            ));
+            super::emit(format_args!(
+                "follow it with: nsrl status {}",
+                dir.display()
+            ));
+        }
+        Submitted::AllDone => {
+            eprintln!(
+                "{}: every run is finished; nothing to submit, rebuilding the report",
+                cfg.name
+            );
+            let s = experiment::rebuild_report(reg, dir)?;
+            finish(&s, dir);
+        }
     }
     Ok(())
 }

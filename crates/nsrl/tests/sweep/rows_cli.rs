@@ -8,6 +8,39 @@ pub(crate) fn top_level(t: &mut Vec<Row>) {
     t.push(ok("--version", &["nsrl"]));
     t.push(err("frobnicate", &["frobnicate"]).clap());
     t.push(err("--frobnicate", &["--frobnicate"]).clap());
+    // Backends (issue 14): refused before Slurm is asked anything.
+    let p = "run --preset chapter3-cartpole";
+    t.push(err(&format!("{p} --backend cloud"), &["cloud", "slurm"]).clap());
+    t.push(err(
+        &format!("{p} --backend slurm --jobs 2"),
+        &["--jobs", "--backend local"],
+    ));
+    t.push(err(
+        &format!("{p} --partition debug"),
+        &["--partition", "--backend slurm"],
+    ));
+    t.push(err(
+        &format!("{p} --backend local --sbatch-arg=--qos=x"),
+        &["--sbatch-arg", "--backend slurm"],
+    ));
+    t.push(err(
+        &format!("{p} --backend slurm --cpus-per-task 0 --out {{d}}/x"),
+        &["--cpus-per-task", "1 or more"],
+    ));
+    t.push(err(
+        &format!("{p} --backend slurm --runs-per-task 0 --out {{d}}/x"),
+        &["--runs-per-task", "1..=10000"],
+    ));
+    t.push(err(
+        &format!("{p} --backend slurm --partition '' --out {{d}}/x"),
+        &["--partition", "non-empty"],
+    ));
+    t.push(err(&format!("{p} --cpus-per-task abc"), &["abc"]).clap());
+    t.push(err("status {d}", &["experiment.toml"]));
+    t.push(err("status", &["DIR"]).clap());
+    t.push(err("run-task {d} 0", &["experiment.toml"]));
+    t.push(err("run-task {d}", &["INDEX"]).clap());
+    t.push(err("run-task {d} -1", &["-1"]).clap());
 }
 
 /// The `env` rows.
