@@ -52,6 +52,11 @@ pub trait Learner: Send {
     fn restore(&mut self, params: &[f32]) -> Result<()>;
     /// A fresh network (and optimizer state) from the learner's seed.
     fn reinit(&mut self);
+    /// A copy of the optimizer's state (a method that stores a learner to
+    /// resume it later keeps this beside [`Learner::snapshot`]).
+    fn optimizer_state(&self) -> OptimizerState;
+    /// Sets the optimizer's state (one taken from this learner).
+    fn set_optimizer_state(&mut self, state: &OptimizerState) -> Result<()>;
     /// The learner's minibatch loss (for adapters evaluating it at other parameters).
     fn loss(&self) -> &dyn MinibatchLoss;
     /// Env steps taken.
@@ -60,6 +65,16 @@ pub trait Learner: Send {
     fn updates(&self) -> u64;
     /// The run's length, for learning-rate schedules.
     fn set_lr_horizon(&mut self, horizon: LrHorizon);
+}
+
+/// An optimizer's state: its step count and its per-parameter moments
+/// (Adam: first moments, then second moments).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerState {
+    /// Steps taken.
+    pub step: u64,
+    /// The moments, laid out as the optimizer keeps them.
+    pub moments: Vec<f32>,
 }
 
 /// What one update ([`Learner::update`]) did. The loss fields are PPO's

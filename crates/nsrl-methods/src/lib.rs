@@ -46,6 +46,7 @@ pub mod methods;
 pub mod presets;
 pub mod registry;
 pub mod run;
+pub mod suite;
 pub mod thesis;
 pub mod train;
 

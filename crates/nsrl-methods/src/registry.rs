@@ -172,6 +172,7 @@ impl Registry {
     /// Every preset: the shared ones, then those of single methods.
     pub fn presets(&self) -> Vec<Preset> {
         let mut v = presets::shared();
+        v.extend(crate::suite::presets());
         v.extend(self.defs().flat_map(|d| d.presets()));
         v
     }

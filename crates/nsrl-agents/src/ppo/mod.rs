@@ -94,7 +94,7 @@ use crate::adam::Adam;
 use crate::error::{AgentError, Result};
 use crate::hook::{GradContext, UpdateHook};
 use crate::layout::{l2, layer_deltas, ParamLayout};
-use crate::learner::Learner;
+use crate::learner::{Learner, OptimizerState};
 use crate::loss::MinibatchLoss;
 use crate::policy::ActorCritic;
 use crate::rollout::{Minibatch, Rollout};
@@ -426,6 +426,30 @@ impl Learner for Ppo {
 
     fn reinit(&mut self) {
         Ppo::reinit(self)
+    }
+
+    fn optimizer_state(&self) -> OptimizerState {
+        let mut moments = self.adam.m.clone();
+        moments.extend_from_slice(&self.adam.v);
+        OptimizerState {
+            step: self.adam.t,
+            moments,
+        }
+    }
+
+    fn set_optimizer_state(&mut self, state: &OptimizerState) -> Result<()> {
+        let n = self.adam.m.len();
+        if state.moments.len() != 2 * n {
+            return Err(AgentError::Length {
+                what: "optimizer state".into(),
+                expected: 2 * n,
+                got: state.moments.len(),
+            });
+        }
+        self.adam.t = state.step;
+        self.adam.m.copy_from_slice(&state.moments[..n]);
+        self.adam.v.copy_from_slice(&state.moments[n..]);
+        Ok(())
     }
 
     fn loss(&self) -> &dyn MinibatchLoss {

@@ -174,6 +174,7 @@
 
 mod model;
 mod rule;
+mod worlds;
 
 pub use model::{DynamicsModel, Features, LinearModel, Target, Transition};
 pub use rule::{DynamicsResidual, EpisodeTest};
@@ -289,6 +290,12 @@ pub struct DynamicsResidualConfig {
     pub ridge: f64,
     /// Relative variance floor (× the target's mean square), ≥ 0.
     pub var_floor: f64,
+    /// Keep the references of up to this many past worlds and recognise a
+    /// return to one (module doc, "Past worlds"), 0..=64 (0 = off).
+    pub remember_worlds: usize,
+    /// With `remember_worlds`: episodes after a change's onset in which a
+    /// return is looked for, 1..=100000.
+    pub match_window: u64,
 }
 
 impl Default for DynamicsResidualConfig {
@@ -313,6 +320,8 @@ impl Default for DynamicsResidualConfig {
             max_reference_episodes: 0,
             ridge: 1e-9,
             var_floor: 1e-10,
+            remember_worlds: 0,
+            match_window: 30,
         }
     }
 }
@@ -397,6 +406,20 @@ impl DynamicsResidualConfig {
         }
         if !(self.var_floor >= 0.0 && self.var_floor.is_finite()) {
             return Err(bad("var_floor", self.var_floor, "a finite number >= 0"));
+        }
+        if self.remember_worlds > 64 {
+            return Err(bad(
+                "remember_worlds",
+                self.remember_worlds,
+                "an integer in 0..=64",
+            ));
+        }
+        if !(1..=100_000).contains(&self.match_window) {
+            return Err(bad(
+                "match_window",
+                self.match_window,
+                "an integer in 1..=100000",
+            ));
         }
         Ok(())
     }

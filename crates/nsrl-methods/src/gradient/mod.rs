@@ -7,7 +7,8 @@
 //! ([`nsrl_agents::hook::UpdateHook`]) → the rollout is cut into finished
 //! episodes → the detector sees the update's [`Evidence`] → on a declared
 //! change, [`Adapter::on_change`] (with the recent states and the previous
-//! rollout).
+//! rollout) → [`Adapter::after_step`] (the step's episodes, the change and
+//! its onset, the world a detector that tells worlds apart sees).
 //!
 //! A method of this family implements [`GradientMethodDef`] (its options
 //! type, its detector, its adapter) and is registered as
@@ -21,6 +22,8 @@ use nsrl_agents::hook::UpdateHook;
 use nsrl_agents::learner::{Learner, UpdateStats};
 use nsrl_agents::ppo::{LrHorizon, Ppo};
 use nsrl_agents::rollout::Rollout;
+use nsrl_envs::registry::schedule_of;
+use nsrl_envs::schedule::Schedule;
 use nsrl_envs::vector::VectorEnv;
 use serde::{de::DeserializeOwned, Serialize};
 
@@ -48,6 +51,41 @@ pub struct Evidence<'a> {
 pub trait ChangeDetector: Send {
     /// Sees one update's evidence; `Some` declares a change.
     fn observe(&mut self, ev: &Evidence<'_>) -> Result<Option<Declared>>;
+    /// The episode at which the change declared by the last
+    /// [`ChangeDetector::observe`] began, where the detector knows it
+    /// (default: it does not).
+    fn onset(&self) -> Option<u64> {
+        None
+    }
+    /// The world in force after the last [`ChangeDetector::observe`], for a
+    /// detector that tells worlds apart (default: `None`, it does not).
+    fn world(&self) -> Option<WorldView> {
+        None
+    }
+}
+
+/// What a detector that tells worlds apart says after one update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WorldView {
+    /// The number of the world in force (numbers are the detector's own).
+    pub live: usize,
+    /// Set when this update's episodes recognised a return to this world
+    /// seen before.
+    pub recognised: Option<usize>,
+}
+
+/// The end of one step, as [`Adapter::after_step`] sees it.
+pub struct StepEnd<'a> {
+    /// Episodes finished so far (at most the budget).
+    pub episodes_done: u64,
+    /// Episodes that finished in this step's rollout (within the budget).
+    pub new_episodes: &'a [EpisodeRecord],
+    /// The change declared at this step, if any.
+    pub declared: Option<&'a Declared>,
+    /// That change's onset episode, where the detector knows it.
+    pub onset: Option<u64>,
+    /// The world in force, for a detector that tells worlds apart.
+    pub world: Option<WorldView>,
 }
 
 /// What an adapter learns at a declared change.
@@ -69,6 +107,12 @@ pub trait Adapter: UpdateHook + Send {
     }
     /// Called when a change is declared.
     fn on_change(&mut self, learner: &mut dyn Learner, ctx: &ChangeContext<'_>) -> Result<()>;
+    /// Called at the end of every step, after any [`Adapter::on_change`]
+    /// (default: nothing).
+    fn after_step(&mut self, learner: &mut dyn Learner, end: &StepEnd<'_>) -> Result<()> {
+        let _ = (learner, end);
+        Ok(())
+    }
     /// The counters so far (for `run.json`).
     fn counters(&self) -> BTreeMap<String, u64>;
     /// How many of the most recent states [`ChangeContext::recent_states`]
@@ -103,30 +147,98 @@ impl ChangeDetector for NoDetector {
 
 /// Declares the true change points (oracle mode): at the first update after
 /// which episode c has started (c episodes finished), for every true change
-/// point c; several inside one update are declared one per update.
+/// point c; several inside one update are declared one per update. Its
+/// onset is c, and it tells worlds apart by the true stage: the world in
+/// force is the stage of the latest finished episode from the last change
+/// point on (stages with the same parameters are one world, numbered by
+/// their first stage), recognised as a return when that world was seen
+/// before.
 pub struct OracleDetector {
     pending: Vec<u64>,
+    /// Stage → its world (the first stage with the same parameters).
+    worlds: Vec<usize>,
+    onset: Option<u64>,
+    seen: Vec<usize>,
+    live: usize,
+    /// The last declared change's first episode is yet to finish.
+    awaiting: bool,
+    recognised: Option<usize>,
 }
 
 impl OracleDetector {
-    /// An oracle for the given change points (episodes).
+    /// An oracle for the given change points (episodes), every stage its own
+    /// world.
     pub fn new(change_points: &[u64]) -> Self {
+        Self::with_schedule(change_points, None)
+    }
+
+    /// An oracle for the given change points that tells worlds apart by
+    /// the schedule's stage parameters.
+    pub fn with_schedule(change_points: &[u64], schedule: Option<&Schedule>) -> Self {
         let mut pending = change_points.to_vec();
         pending.sort_unstable();
         pending.reverse();
-        Self { pending }
+        let worlds = schedule.map_or_else(Vec::new, |s| {
+            (0..s.stages.len())
+                .map(|k| (0..=k).find(|&j| s.stages[j] == s.stages[k]).unwrap_or(k))
+                .collect()
+        });
+        Self {
+            pending,
+            worlds,
+            onset: None,
+            seen: Vec::new(),
+            live: 0,
+            awaiting: false,
+            recognised: None,
+        }
     }
 }
 
 impl ChangeDetector for OracleDetector {
     fn observe(&mut self, ev: &Evidence<'_>) -> Result<Option<Declared>> {
-        match self.pending.last() {
+        self.recognised = None;
+        let world = |stage: usize| self.worlds.get(stage).copied().unwrap_or(stage);
+        if let Some(e) = ev.new_episodes.first() {
+            if self.seen.is_empty() {
+                self.seen.push(world(e.stage));
+                self.live = world(e.stage);
+            }
+        }
+        let declared = match self.pending.last() {
             Some(&c) if ev.episodes_done >= c => {
                 self.pending.pop();
-                Ok(Some(Declared::default()))
+                self.onset = Some(c);
+                self.awaiting = true;
+                Some(Declared::default())
             }
-            _ => Ok(None),
+            _ => None,
+        };
+        let c = self.onset.unwrap_or(0);
+        if let Some(e) = ev
+            .new_episodes
+            .iter()
+            .find(|e| self.awaiting && e.index >= c)
+        {
+            let w = world(e.stage);
+            self.awaiting = false;
+            self.live = w;
+            if self.seen.contains(&w) {
+                self.recognised = Some(w);
+            } else {
+                self.seen.push(w);
+            }
         }
+        Ok(declared)
+    }
+    fn onset(&self) -> Option<u64> {
+        self.onset
+    }
+    fn world(&self) -> Option<WorldView> {
+        Some(WorldView {
+            live: self.live,
+            recognised: self.recognised,
+        })
     }
 }
 
@@ -237,6 +349,14 @@ impl Method for GradientMethod {
             };
             self.adapter.on_change(self.learner.as_mut(), &ctx)?;
         }
+        let end = StepEnd {
+            episodes_done: ev.episodes_done,
+            new_episodes: &eps,
+            declared: detection.as_ref(),
+            onset: detection.and(self.detector.onset()),
+            world: self.detector.world(),
+        };
+        self.adapter.after_step(self.learner.as_mut(), &end)?;
         self.previous = Some(rollout);
         Ok(StepReport {
             updates: update,
@@ -378,7 +498,13 @@ impl<T: GradientMethodDef> MethodDef for Gradient<T> {
         .map_err(learner_err)?;
         ppo.set_lr_horizon(LrHorizon::Episodes(ctx.config.episodes));
         let detector: Box<dyn ChangeDetector> = if ctx.oracle {
-            Box::new(OracleDetector::new(ctx.change_points))
+            let schedule = schedule_of(&ctx.config.env, &ctx.config.env_overrides)
+                .ok()
+                .flatten();
+            Box::new(OracleDetector::with_schedule(
+                ctx.change_points,
+                schedule.as_ref(),
+            ))
         } else {
             self.0.detector(&o, ctx)?
         };

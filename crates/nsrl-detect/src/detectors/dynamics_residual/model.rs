@@ -50,6 +50,9 @@ pub trait DynamicsModel: Send + std::fmt::Debug {
     fn transitions(&self) -> usize;
     /// Episodes in the reference.
     fn episodes(&self) -> usize;
+    /// An empty model of the same kind and shape (a new world's reference,
+    /// while this one is kept as a past world's).
+    fn fresh(&self) -> Box<dyn DynamicsModel>;
 }
 
 /// What the linear model predicts.
@@ -360,5 +363,14 @@ impl DynamicsModel for LinearModel {
     }
     fn episodes(&self) -> usize {
         self.episodes.len()
+    }
+    fn fresh(&self) -> Box<dyn DynamicsModel> {
+        Box::new(LinearModel::new(
+            self.state_dim,
+            self.action_dim,
+            self.features,
+            self.target,
+            self.ridge,
+        ))
     }
 }

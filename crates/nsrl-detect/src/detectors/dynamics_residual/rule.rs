@@ -3,6 +3,7 @@
 //! over consecutive episodes, the refractory period, the reference's upkeep
 //! and the optional per-episode trace.
 
+use super::worlds::Worlds;
 use super::{ActionEncoding, DynamicsModel, DynamicsResidualConfig, ResidualRule, Transition};
 use crate::decision::{Decision, Detector, Structure};
 use crate::error::{DetectError, Result};
@@ -39,6 +40,13 @@ pub struct DynamicsResidual {
     next_index: i64,
     trace: Option<Vec<EpisodeTest>>,
     last: Decision,
+    /// Past worlds (`remember_worlds` > 0).
+    worlds: Option<Worlds>,
+    /// The onset episode of the last declared change.
+    onset: Option<i64>,
+    /// The past world recognised by the last episode fed, if it completed
+    /// a recognition.
+    recognised: Option<usize>,
 }
 
 /// Adds an episode to the reference, then trims it to `max` episodes (0 =
@@ -83,7 +91,7 @@ fn check_episode(model: &dyn DynamicsModel, raw: usize, episode: &[Transition]) 
 /// The test of `episode` (encoded) against `model`'s reference under `c`'s
 /// rule; `None` while the reference is too small. The empirical null is
 /// computed only where the rule needs it or `full` asks for it.
-fn test(
+pub(super) fn test(
     c: &DynamicsResidualConfig,
     model: &dyn DynamicsModel,
     index: i64,
@@ -119,13 +127,17 @@ impl DynamicsResidual {
     /// first episode of rows).
     pub(super) fn new(cfg: DynamicsResidualConfig, model: Option<Box<dyn DynamicsModel>>) -> Self {
         Self {
-            cfg,
             model,
             pending: Vec::new(),
             last_declared: None,
             next_index: 0,
             trace: None,
             last: Decision::NONE,
+            worlds: (cfg.remember_worlds > 0)
+                .then(|| Worlds::new(cfg.remember_worlds, cfg.match_window)),
+            onset: None,
+            recognised: None,
+            cfg,
         }
     }
 
@@ -234,6 +246,7 @@ impl DynamicsResidual {
         let max = cfg.max_reference_episodes;
         let f_test = cfg.rule == ResidualRule::FTest;
         let t = test(cfg, model, index, &episode, self.trace.is_some());
+        self.recognised = None;
         let mut dec = Decision::NONE;
         if let Some(t) = t {
             if let Some(tr) = self.trace.as_mut() {
@@ -243,28 +256,54 @@ impl DynamicsResidual {
             dec.extent = Some(t.log_q);
             dec.p_value = f_test.then_some(t.p_value);
         }
+        // A post-change episode is tested against the past worlds (all but
+        // those that declare the change, tested below).
+        let mut post_change = self.worlds.is_some().then(|| episode.to_vec());
         match t {
             Some(t) if t.anomalous => {
                 self.pending.push((episode.into_owned(), t));
                 if self.pending.len() >= cfg.confirm {
                     let first = self.pending[0].1;
-                    model.clear();
-                    for (ep, _) in self.pending.drain(..) {
-                        add(model, max, &ep);
-                    }
                     let r = i128::from(cfg.refractory_episodes);
                     let free = r == 0
                         || self
                             .last_declared
                             .is_none_or(|l| i128::from(index) - i128::from(l) >= r);
+                    let pending: Vec<_> = self.pending.drain(..).collect();
+                    match self.worlds.as_mut().filter(|_| free) {
+                        Some(w) => {
+                            let fresh = model.fresh();
+                            let left = std::mem::replace(
+                                self.model.as_mut().expect("the model was made above"),
+                                fresh,
+                            );
+                            w.declared(left, first.index);
+                            post_change = None;
+                        }
+                        None => model.clear(),
+                    }
+                    let model = self.model.as_deref_mut().expect("the model was made above");
+                    for (ep, _) in &pending {
+                        add(model, max, ep);
+                    }
                     if free {
                         self.last_declared = Some(index);
+                        self.onset = Some(first.index);
                         dec = Decision {
                             changed: true,
                             p_value: f_test.then_some(first.p_value),
                             score: Some(first.log_q),
                             extent: Some(first.log_q),
                         };
+                        let ret = self.worlds.as_mut().and_then(|w| {
+                            pending
+                                .iter()
+                                .find_map(|(ep, t)| w.observe(&self.cfg, t.index, ep))
+                        });
+                        if let Some(ret) = ret {
+                            self.recognised = Some(ret.0);
+                            self.take_back(ret);
+                        }
                     }
                 }
             }
@@ -275,8 +314,46 @@ impl DynamicsResidual {
                 add(model, max, &episode);
             }
         }
+        let ret = match (post_change, self.worlds.as_mut()) {
+            (Some(ep), Some(w)) => w.observe(&self.cfg, index, &ep),
+            _ => None,
+        };
+        if let Some(ret) = ret {
+            self.recognised = Some(ret.0);
+            self.take_back(ret);
+        }
         self.last = dec;
         Ok(dec)
+    }
+
+    /// A recognised past world's reference becomes the reference again,
+    /// with the post-change episodes (and any pending ones) added.
+    fn take_back(&mut self, (_, mut model, episodes): super::worlds::Return) {
+        let max = self.cfg.max_reference_episodes;
+        self.pending.clear();
+        for ep in &episodes {
+            add(model.as_mut(), max, ep);
+        }
+        self.model = Some(model);
+    }
+
+    /// The number of the world in force (0 from the start; each declared
+    /// change starts a new number, a recognised return takes the old
+    /// world's); always 0 with `remember_worlds` = 0.
+    pub fn world(&self) -> usize {
+        self.worlds.as_ref().map_or(0, Worlds::live)
+    }
+
+    /// The past world whose return the last episode fed completed
+    /// (`remember_worlds` > 0), if it did.
+    pub fn recognised(&self) -> Option<usize> {
+        self.recognised
+    }
+
+    /// The onset (the first anomalous episode's number) of the last
+    /// declared change.
+    pub fn last_onset(&self) -> Option<i64> {
+        self.onset
     }
 
     /// Starts (`true`, with an empty trace) or stops and drops (`false`)
@@ -314,6 +391,11 @@ impl DynamicsResidual {
         self.pending.clear();
         self.last_declared = None;
         self.next_index = 0;
+        self.onset = None;
+        self.recognised = None;
+        if let Some(w) = self.worlds.as_mut() {
+            w.reset();
+        }
         if let Some(t) = self.trace.as_mut() {
             t.clear();
         }

@@ -28,8 +28,11 @@
 //! those runs, so the frequency, noise and small-change presets are the
 //! check on other streams).
 
+mod reuse;
 #[cfg(test)]
 mod study;
+
+pub use reuse::ReuseAdapter;
 
 use nsrl_agents::learner::Learner;
 use nsrl_detect::detectors::dynamics_residual::{
@@ -39,15 +42,29 @@ use nsrl_envs::schedule::{Schedule, Stage};
 use nsrl_envs::Space;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{int_in, real};
+use crate::config::{int_in, real, ExperimentConfig};
 use crate::error::{ExperimentError, Result};
 use crate::gradient::{
-    det_err, Adapter, ChangeDetector, Evidence, GradientMethodDef, MethodOptions,
+    det_err, Adapter, ChangeDetector, Evidence, GradientMethodDef, MethodOptions, WorldView,
 };
 use crate::method::{Declared, RunContext};
 use crate::methods::darl::{check_memory, DarlAdapter};
 use crate::presets::{base, Preset};
 use crate::run::folder::ReplayLog;
+use crate::suite::change_sizes;
+use nsrl_envs::registry::schedule_of;
+
+/// What darl-plus does at a change (`adapter`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AdapterKind {
+    /// Resume the learner a recognised past world ended with; nothing on a
+    /// new world ([`ReuseAdapter`]).
+    Reuse,
+    /// DARL's direction constraints (Eq. 3.11, Eq. 3.12 with
+    /// `norm_constraint`) from the stored policies ([`DarlAdapter`]).
+    Constraints,
+}
 
 /// darl-plus's options (`[method.darl-plus]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,12 +79,20 @@ pub struct DarlPlusOptions {
     /// Episodes after a declared change before a new one may be declared.
     /// 0..=100_000.
     pub refractory_episodes: u64,
-    /// DARL's adapter with (true) or without (false, the default) the norm
-    /// constraint of Eq. 3.12.
+    /// `reuse` (the default) or `constraints`.
+    pub adapter: AdapterKind,
+    /// `reuse`: episodes after a change's onset in which a return to a
+    /// past world is looked for. 1..=100_000.
+    pub match_window: u64,
+    /// `reuse`: start the optimiser afresh at every declared change.
+    pub reset_optimizer: bool,
+    /// `constraints`: DARL's adapter with (true) or without (false, the
+    /// default) the norm constraint of Eq. 3.12.
     pub norm_constraint: bool,
-    /// States stored per old policy (M_k). 1..=100_000.
+    /// `constraints`: states stored per old policy (M_k). 1..=100_000.
     pub memory_states: usize,
-    /// At most this many stored policies. 1..=64.
+    /// At most this many stored policies (`reuse`: past worlds remembered).
+    /// 1..=64.
     pub max_memories: usize,
     /// Write the transitions fed to the detector to the run's
     /// `transitions.csv` (rows `episode, s…, a…, s′…`, raw actions), for
@@ -87,6 +112,9 @@ impl Default for DarlPlusOptions {
             confirm: 3,
             null_margin: 0.9,
             refractory_episodes: 50,
+            adapter: AdapterKind::Reuse,
+            match_window: 30,
+            reset_optimizer: false,
             norm_constraint: false,
             memory_states: 256,
             max_memories: 8,
@@ -112,6 +140,11 @@ impl DarlPlusOptions {
             confirm: self.confirm,
             null_margin: self.null_margin,
             refractory_episodes: self.refractory_episodes,
+            remember_worlds: match self.adapter {
+                AdapterKind::Reuse => self.max_memories,
+                AdapterKind::Constraints => 0,
+            },
+            match_window: self.match_window,
             ..self.detector.clone()
         }
     }
@@ -129,6 +162,7 @@ impl MethodOptions for DarlPlusOptions {
             0,
             100_000,
         )?;
+        int_in(&f("match_window"), self.match_window, 1, 100_000)?;
         check_memory(key, self.memory_states, self.max_memories)?;
         let d = DynamicsResidualConfig::default();
         let own = &self.detector;
@@ -141,6 +175,8 @@ impl MethodOptions for DarlPlusOptions {
             ),
             ("rule", own.rule != d.rule),
             ("action_encoding", own.action_encoding != d.action_encoding),
+            ("remember_worlds", own.remember_worlds != d.remember_worlds),
+            ("match_window", own.match_window != d.match_window),
         ] {
             if set {
                 return Err(ExperimentError::Invalid(format!(
@@ -159,6 +195,8 @@ pub struct DarlPlusDetector {
     det: DynamicsResidual,
     state_dim: usize,
     log: Option<ReplayLog>,
+    onset: Option<u64>,
+    recognised: Option<usize>,
 }
 
 impl DarlPlusDetector {
@@ -177,6 +215,8 @@ impl DarlPlusDetector {
             det: cfg.build(seed).map_err(det_err)?,
             state_dim,
             log,
+            onset: None,
+            recognised: None,
         })
     }
 
@@ -204,6 +244,7 @@ pub fn transitions_header(sd: usize, ad: usize) -> String {
 impl ChangeDetector for DarlPlusDetector {
     fn observe(&mut self, ev: &Evidence<'_>) -> Result<Option<Declared>> {
         let mut out = None;
+        self.recognised = None;
         for ep in ev.new_episodes {
             if ep.states.len() < 2 {
                 continue;
@@ -233,15 +274,28 @@ impl ChangeDetector for DarlPlusDetector {
                 log.flush()?;
             }
             let d = self.det.update_episode(ep.index, &tr).map_err(det_err)?;
-            if d.changed {
-                out.get_or_insert(Declared {
+            if d.changed && out.is_none() {
+                out = Some(Declared {
                     p_value: d.p_value,
                     score: d.score,
                     extent: d.extent,
                 });
+                self.onset = self.det.last_onset().and_then(|o| u64::try_from(o).ok());
+            }
+            if let Some(w) = self.det.recognised() {
+                self.recognised = Some(w);
             }
         }
         Ok(out)
+    }
+    fn onset(&self) -> Option<u64> {
+        self.onset
+    }
+    fn world(&self) -> Option<WorldView> {
+        Some(WorldView {
+            live: self.det.world(),
+            recognised: self.recognised,
+        })
     }
 }
 
@@ -290,7 +344,15 @@ impl GradientMethodDef for DarlPlus {
         ctx: &RunContext<'_>,
         _: &dyn Learner,
     ) -> Result<Box<dyn Adapter>> {
-        DarlAdapter::boxed(o.memory_states, o.max_memories, o.norm_constraint, ctx.seed)
+        match o.adapter {
+            AdapterKind::Reuse => Ok(Box::new(ReuseAdapter::new(
+                o.max_memories,
+                o.reset_optimizer,
+            ))),
+            AdapterKind::Constraints => {
+                DarlAdapter::boxed(o.memory_states, o.max_memories, o.norm_constraint, ctx.seed)
+            }
+        }
     }
     fn presets(&self) -> Vec<Preset> {
         let with_noise = |name: &str, env: &str, methods: &[&str], s: &str, v: f64| {
@@ -342,6 +404,25 @@ impl GradientMethodDef for DarlPlus {
                 ],
             },
         ]
+    }
+    fn notes(&self, config: &ExperimentConfig, _: &DarlPlusOptions) -> Vec<String> {
+        // Each change's size (crate::suite, "Change size"), on native
+        // CartPole schedules, so recall can be read per size.
+        let schedule = match schedule_of(&config.env, &config.env_overrides) {
+            Ok(Some(s)) if config.env.starts_with("cartpole") => s,
+            _ => return Vec::new(),
+        };
+        match change_sizes(&schedule) {
+            Ok(sizes) => vec![format!(
+                "change sizes (relative change of the one-step dynamics on a balancing controller's states, crate::suite): {}",
+                sizes
+                    .iter()
+                    .map(|s| format!("{s:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )],
+            Err(_) => Vec::new(),
+        }
     }
     fn est_run_s(&self) -> f64 {
         30.0
