@@ -10,6 +10,7 @@
 //! | `chapter3-frequency` | Fig. 3.11: 3, 5 and 10 change points (cartpole-ns-3/5/10) |
 //! | `chapter3-window` (darl) | Table 3.6/3.7: darl with S = 100, 150, …, 350 |
 //! | `darl-plus-noise`, `darl-plus-stationary`, `darl-plus-small` (darl-plus) | its robustness checks |
+//! | `robustness-cartpole`, `robustness-cartpole-dev` ([`crate::suite`]) | drawn schedules: held-out and dev parts |
 
 use crate::config::ExperimentConfig;
 
@@ -83,7 +84,7 @@ mod tests {
     fn every_preset_checks_round_trips_and_unknown_lists_known() {
         let reg = Registry::builtin();
         let all = reg.presets();
-        assert_eq!(all.len(), 7);
+        assert_eq!(all.len(), 9);
         for p in &all {
             assert!(!p.experiments.is_empty());
             for e in &p.experiments {

@@ -96,6 +96,22 @@
 //! (0, 1, 2, … from the start). With [`DynamicsResidual::set_trace`] the
 //! detector records every tested episode's [`EpisodeTest`] (for studies).
 //!
+//! # Past worlds
+//!
+//! With `remember_worlds` > 0 (off by default; darl-plus turns it on) the
+//! reference of the world left at each declared change is kept (at most
+//! that many), and for `match_window` episodes after the change's onset each
+//! episode is also tested against every kept reference with the same rule:
+//! `confirm` consecutive episodes that the rule would not call anomalous
+//! against one of them recognise a return to that world (the smallest mean
+//! log₁₀ q wins a tie), whose reference then becomes the detector's again,
+//! with the post-change episodes added. [`DynamicsResidual::world`] numbers
+//! the world in force (0 first, a new number per declared change, the old
+//! number after a recognised return), [`DynamicsResidual::recognised`]
+//! tells that the last episode completed a recognition and
+//! [`DynamicsResidual::last_onset`] gives a declared change's first
+//! anomalous episode. Detection itself is unchanged.
+//!
 //! # Actions
 //!
 //! Transitions carry raw actions; `action_encoding` turns them into model

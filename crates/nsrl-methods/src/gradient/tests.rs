@@ -113,15 +113,21 @@ fn odcp_sees_a_shift_of_the_mean_state_and_not_a_constant_stream() {
 
 /// A 60-episode CartPole run whose pole length changes at episode 20.
 fn short_run(method: &str, tag: &str) -> RunResult {
+    short_run_of(method, tag, &[0.5, 1.5])
+}
+
+/// A 60-episode CartPole run whose pole length takes the `lengths` in
+/// turn, changing every 20 episodes.
+fn short_run_of(method: &str, tag: &str, lengths: &[f64]) -> RunResult {
     let reg = Registry::builtin();
     let mut cfg = crate::presets::base("wiring", "cartpole", &[method]);
     cfg.episodes = 60;
     cfg.env_overrides.schedule = Some(Schedule::episodes(
-        vec![
-            Stage::new(&[("length", 0.5)]),
-            Stage::new(&[("length", 1.5)]),
-        ],
-        vec![20],
+        lengths
+            .iter()
+            .map(|&l| Stage::new(&[("length", l)]))
+            .collect(),
+        (1..lengths.len() as u64).map(|k| 20 * k).collect(),
         None,
     ));
     reg.check(&cfg).unwrap();
@@ -145,7 +151,6 @@ fn every_adapter_is_plain_ppo_until_the_change_and_acts_after_it() {
         ("crl-unsup-oracle", "changes"),
         ("restart-oracle", "changes"),
         ("odcp-oracle", "changes"),
-        ("darl-plus-oracle", "changes"),
     ] {
         let r = short_run(method, "a");
         // Declared once, at the first update with 20 episodes done.
@@ -164,6 +169,23 @@ fn every_adapter_is_plain_ppo_until_the_change_and_acts_after_it() {
         // ... and the adapter changes the learning after it.
         assert_ne!(r.returns[at..], ppo.returns[at..], "{method}");
     }
+}
+
+#[test]
+fn darl_plus_changes_nothing_on_a_new_world_and_recognises_a_return() {
+    // A world never seen: darl-plus is PPO's run, step for step.
+    let ppo = short_run("ppo", "b");
+    let r = short_run("darl-plus-oracle", "b");
+    assert_eq!(r.detections.len(), 1);
+    assert_eq!(r.returns, ppo.returns);
+    let c = &r.record.counters;
+    assert_eq!((c["changes"], c["returns_recognised"]), (1, 0), "{c:?}");
+    // Back to the first world at 40: the return is recognised, and the
+    // stored learner is either resumed or judged no better and kept.
+    let r = short_run_of("darl-plus-oracle", "c", &[0.5, 1.5, 0.5]);
+    let c = &r.record.counters;
+    assert_eq!((c["changes"], c["returns_recognised"]), (2, 1), "{c:?}");
+    assert_eq!(c["resumed"] + c["kept_current"], 1, "{c:?}");
 }
 
 #[test]

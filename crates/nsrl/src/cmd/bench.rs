@@ -1,4 +1,5 @@
-//! `nsrl bench`: speed (and memory) benchmarks, one subcommand per area.
+//! `nsrl bench`: speed (and memory) benchmarks, one subcommand per area,
+//! and the reward of nsrl's PPO against SB3's (`baseline`).
 //! Each area's benchmark lives beside its command.
 
 use clap::Subcommand;
@@ -14,6 +15,8 @@ pub enum BenchCmd {
     Detect(super::detect::BenchArgs),
     /// Convolution forward + backward + Adam step timings.
     Conv(super::conv::BenchArgs),
+    /// nsrl's PPO against SB3's committed numbers on cartpole-ns (reward).
+    Baseline(super::baseline::BaselineArgs),
 }
 
 /// Runs a benchmark.
@@ -23,5 +26,6 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
         BenchCmd::Ppo(a) => super::train::bench(a),
         BenchCmd::Detect(a) => super::detect::bench(a),
         BenchCmd::Conv(a) => super::conv::bench(a),
+        BenchCmd::Baseline(a) => super::baseline::bench(a),
     }
 }

@@ -12,6 +12,7 @@
 use std::fmt::Display;
 use std::io::{BufWriter, StdoutLock, Write};
 
+pub mod baseline;
 pub mod bench;
 pub mod conv;
 pub mod detect;

@@ -508,4 +508,9 @@ pub(crate) fn bench(t: &mut Vec<Row>) {
     t.push(err("bench conv --threads 1000", &["threads", "256"]));
     t.push(err("bench detect --quik", &["--quik"]).clap());
     t.push(err("bench nope", &["nope"]).clap());
+    t.push(err(
+        "bench baseline --reference /nonexistent/sb3.json",
+        &["cannot read the reference", "/nonexistent/sb3.json"],
+    ));
+    t.push(err("bench baseline --seeds 0", &["--seeds"]));
 }

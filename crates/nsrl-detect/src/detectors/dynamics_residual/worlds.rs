@@ -136,7 +136,7 @@ mod tests {
         let mut s = [0.1f64, -0.1];
         (0..49u64)
             .map(|t| {
-                let a = ((t * 5 + i * 7) % 3 > 0) as u8 as f64;
+                let a = f64::from(u8::from(!(t * 5 + i * 7).is_multiple_of(3)));
                 let w = 1e-3 * (((t * 11 + i * 13) % 7) as f64 - 3.0);
                 let u = 0.1 * g * (2.0 * a - 1.0);
                 let n = [

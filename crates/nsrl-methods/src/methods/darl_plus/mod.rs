@@ -18,15 +18,19 @@
 //! transitions it fed, `transitions.csv`, in the row layout `nsrl detect`
 //! reads).
 //!
-//! Everything else (stored policies, the constrained gradient) is DARL's
-//! adapter ([`super::darl::DarlAdapter`]), by default **without the norm
-//! constraint of Eq. 3.12** (`norm_constraint = false`): the direction
-//! constraints hᵀg_k ≥ d_k^(m)‖g_k‖ (Eq. 3.11) stay. Right after a change
-//! d_k^(c) ≈ 1, so Eq. 3.12 pins the update to the stored policy's own
-//! gradient; on `chapter3-cartpole` that cost reward against PPO where the
-//! direction constraints alone gained (this choice was made after seeing
-//! those runs, so the frequency, noise and small-change presets are the
-//! check on other streams).
+//! At a change it does what pays on schedules nobody tuned to (issue 18):
+//! by default (`adapter = "reuse"`, [`ReuseAdapter`]) the detector keeps
+//! the dynamics models of the worlds it has left (`remember_worlds`) and
+//! recognises a return to one of them; the learner that world ended with
+//! best is then resumed (on trial, put back if it does worse), and a world
+//! never seen changes nothing, so up to a recognised return a run is PPO's
+//! run step for step. `adapter = "constraints"` is DARL's adapter
+//! ([`super::darl::DarlAdapter`]) with the direction constraints
+//! hᵀg_k ≥ d_k^(m)‖g_k‖ (Eq. 3.11), by default without the norm
+//! constraint of Eq. 3.12 (`norm_constraint = false`), darl-plus's adapter
+//! before issue 18: on the robustness suite's dev schedules
+//! ([`crate::suite`]) it earned less than PPO on most schedules, `reuse`
+//! on none by more than 3 % (issue 18's closing note has the numbers).
 
 mod reuse;
 #[cfg(test)]
@@ -316,7 +320,7 @@ impl GradientMethodDef for DarlPlus {
         "darl-plus"
     }
     fn summary(&self) -> &'static str {
-        "nsrl: dynamics-residual detector (3-episode confirmation) with DARL's direction constraints"
+        "nsrl: dynamics-residual detector (3-episode confirmation); resumes a recognised world's best learner"
     }
     fn detector(
         &self,

@@ -21,8 +21,12 @@
 //!   the last `GUARD_EPISODES` returns before o);
 //! * when the detector recognises a return to a world with a stored
 //!   learner, that learner is resumed if its score beats the current
-//!   learner's mean return on the episodes since the change's onset, and
-//!   only on trial: after `GUARD_EPISODES` episodes, if it did worse than
+//!   learner's mean return on the episodes since the change's onset and is
+//!   at least the score the current learner reached in the world it just
+//!   left (a stored learner is trusted only if it was no less skilled in
+//!   its world than the current one in its own: PPO keeps improving across
+//!   visits, and on `cartpole-ns-5` resuming a learner from an early, weak
+//!   visit cost reward), and only on trial: after `GUARD_EPISODES` episodes, if it did worse than
 //!   the current learner had done since the onset, the current learner is
 //!   put back;
 //! * a change to a world never seen changes nothing (with
@@ -86,6 +90,9 @@ pub struct ReuseAdapter {
     live: usize,
     /// The first episode of the current visit (the last onset).
     onset: u64,
+    /// The score of the learner stored for the world left last (how good
+    /// the current learner was there).
+    left_score: f64,
     trial: Option<Trial>,
     reset_optimizer: bool,
     counters: BTreeMap<String, u64>,
@@ -114,6 +121,7 @@ impl ReuseAdapter {
             returns: VecDeque::new(),
             live: 0,
             onset: 0,
+            left_score: f64::NEG_INFINITY,
             trial: None,
             reset_optimizer,
             counters,
@@ -173,7 +181,10 @@ impl ReuseAdapter {
             let score = self.mean(0..onset, GUARD_EPISODES, 1)?;
             Some(Scored { score, saved })
         };
-        if let Some(c) = best.or_else(last) {
+        let chosen = best.or_else(last);
+        self.left_score = f64::NEG_INFINITY;
+        if let Some(c) = chosen {
+            self.left_score = c.score;
             self.stored.insert(self.live, c);
             while self.stored.len() > self.max_worlds {
                 let oldest = self
@@ -207,7 +218,7 @@ impl ReuseAdapter {
             return Ok(());
         };
         let now = self.mean(self.onset..u64::MAX, usize::MAX, 1);
-        if now.is_some_and(|now| stored.score <= now) {
+        if now.is_some_and(|now| stored.score <= now) || stored.score < self.left_score {
             self.count("kept_current");
             return Ok(());
         }
@@ -277,5 +288,107 @@ impl Adapter for ReuseAdapter {
 
     fn counters(&self) -> BTreeMap<String, u64> {
         self.counters.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episodes::EpisodeRecord;
+    use crate::gradient::WorldView;
+    use crate::method::Declared;
+    use nsrl_agents::ppo::{Ppo, PpoConfig};
+    use nsrl_envs::Space;
+
+    fn episodes(from: u64, n: u64, ret: f64) -> Vec<EpisodeRecord> {
+        (from..from + n)
+            .map(|index| EpisodeRecord {
+                index,
+                ret,
+                length: ret as u64,
+                stage: 0,
+                env_step: 0,
+                states: Vec::new(),
+                actions: Vec::new(),
+            })
+            .collect()
+    }
+
+    /// One step's end: `eps`, a change with `onset` if given, the world.
+    fn step(
+        a: &mut ReuseAdapter,
+        l: &mut Ppo,
+        eps: &[EpisodeRecord],
+        onset: Option<u64>,
+        world: WorldView,
+    ) {
+        let done = eps.last().map_or(0, |e| e.index + 1);
+        let d = Declared::default();
+        let end = StepEnd {
+            episodes_done: done,
+            new_episodes: eps,
+            declared: onset.map(|_| &d),
+            onset,
+            world: Some(world),
+        };
+        a.after_step(l, &end).unwrap();
+    }
+
+    fn params(l: &mut Ppo, v: f32) -> Vec<f32> {
+        let p = vec![v; l.params().len()];
+        l.restore(&p).unwrap();
+        p
+    }
+
+    #[test]
+    fn the_best_learner_of_a_world_is_resumed_on_a_return_and_put_back_if_worse() {
+        let (o, act) = (Space::box_uniform(-1.0, 1.0, vec![4]), Space::discrete(2));
+        let mut l = Ppo::new(PpoConfig::thesis(), &o, &act, 0).unwrap();
+        let mut a = ReuseAdapter::new(8, false);
+        let w = |live, recognised| WorldView { live, recognised };
+        // World 0: learner p0 scores 200 over ten episodes, then p1 only 50.
+        let p0 = params(&mut l, 0.1);
+        step(&mut a, &mut l, &episodes(0, 10, 200.0), None, w(0, None));
+        let _p1 = params(&mut l, 0.2);
+        step(&mut a, &mut l, &episodes(10, 10, 50.0), None, w(0, None));
+        // A change at episode 20 to a new world 1: nothing changes.
+        let p2 = params(&mut l, 0.3);
+        step(&mut a, &mut l, &episodes(20, 3, 10.0), Some(20), w(1, None));
+        assert_eq!(l.params(), &p2[..]);
+        step(&mut a, &mut l, &episodes(23, 8, 10.0), None, w(1, None));
+        // Back to world 0 at episode 31: the current learner made 20 since
+        // then, world 0's best (p0, 200) is resumed, not its last (p1).
+        step(
+            &mut a,
+            &mut l,
+            &episodes(31, 3, 20.0),
+            Some(31),
+            w(0, Some(0)),
+        );
+        assert_eq!(l.params(), &p0[..]);
+        // On trial it makes 5 over ten episodes (< 20): p2 is put back.
+        step(&mut a, &mut l, &episodes(34, 10, 5.0), None, w(0, None));
+        assert_eq!(l.params(), &p2[..]);
+        let c = a.counters();
+        assert_eq!(
+            [
+                c["changes"],
+                c["returns_recognised"],
+                c["resumed"],
+                c["put_back"]
+            ],
+            [2, 1, 1, 1]
+        );
+        // Back to world 1 at 44, where the current learner already makes
+        // more (30 > 10 stored for world 1): it is kept.
+        step(
+            &mut a,
+            &mut l,
+            &episodes(44, 3, 30.0),
+            Some(44),
+            w(1, Some(1)),
+        );
+        assert_eq!(l.params(), &p2[..]);
+        assert_eq!(a.counters()["kept_current"], 1);
     }
 }
