@@ -66,6 +66,27 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// Submits the test experiment through Slurm into a fresh folder `name`:
+/// the folder, its experiment folder and `nsrl run`'s output (checked to
+/// have succeeded).
+fn submit(c: &Cluster, name: &str) -> (PathBuf, PathBuf, Output) {
+    let d = tmp(name);
+    let out = d.join("out");
+    let o = nsrl(
+        c,
+        &[
+            "run",
+            s(&experiment_file(&d)),
+            "--backend",
+            "slurm",
+            "--out",
+            s(&out),
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    (d, out, o)
+}
+
 /// The experiment file, written into `d`.
 fn experiment_file(d: &Path) -> PathBuf {
     let f = d.join("experiment.toml.in");
@@ -192,20 +213,7 @@ fn runs_through_slurm_equal_the_local_runs() {
         return;
     }
     let c = shared();
-    let d = tmp("same");
-    let out = d.join("out");
-    let o = nsrl(
-        &c,
-        &[
-            "run",
-            s(&experiment_file(&d)),
-            "--backend",
-            "slurm",
-            "--out",
-            s(&out),
-        ],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (d, out, o) = submit(&c, "same");
     let said = text(&o.stdout);
     assert!(
         said.contains("submitted 4 run(s) in 4 task(s)") && said.contains("nsrl status"),
@@ -242,20 +250,7 @@ fn a_cancelled_task_shows_as_cancelled_and_resume_reruns_only_it() {
         return;
     }
     let c = shared();
-    let d = tmp("cancel");
-    let out = d.join("out");
-    let o = nsrl(
-        &c,
-        &[
-            "run",
-            s(&experiment_file(&d)),
-            "--backend",
-            "slurm",
-            "--out",
-            s(&out),
-        ],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (d, out, _) = submit(&c, "cancel");
     let rec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("backend.json")).unwrap()).unwrap();
     let job = rec["submissions"][0]["array_job"]
