@@ -6,6 +6,14 @@
 # venv's python3) and the Python package's tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The Slurm tests start a one-node Slurm: as root on Debian/Ubuntu the
+# packages are installed here; elsewhere install slurm-wlm and munge, or
+# set NSRL_SKIP_SLURM=1.
+if [ -z "${NSRL_SKIP_SLURM:-}" ] && ! command -v sbatch >/dev/null \
+    && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    (export DEBIAN_FRONTEND=noninteractive
+     apt-get update -qq && apt-get install -y -qq slurm-wlm munge >/dev/null)
+fi
 venv="${NSRL_VENV:-.venv}"
 if [ ! -x "$venv/bin/python3" ]; then
     # Debian and Ubuntu: `apt-get install python3-venv` if this fails.
