@@ -2,7 +2,7 @@
 """Stable-Baselines3's PPO on cartpole-ns with nsrl's `thesis` PPO preset,
 the reference for nsrl's PPO (issue 18, "a baseline as strong as SB3's").
 
-    python scripts/sb3_cartpole_ns.py --seeds 0-7 --out crates/nsrl-methods/tests/data/sb3_cartpole_ns.json
+    python scripts/sb3_cartpole_ns.py --seeds 0-7 --out scripts/data/sb3_cartpole_ns.json
 
 cartpole-ns is Gymnasium's CartPole-v1 whose (gravity, masspole, force_mag)
 are (9.8, 0.1, 10) for episodes 0-499, (20, 10, 10) for 500-999 and
