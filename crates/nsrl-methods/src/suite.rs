@@ -49,8 +49,6 @@ use crate::presets::Preset;
 
 /// Episodes per suite run.
 pub const SUITE_EPISODES: u64 = 900;
-/// Schedules per part.
-pub const SCHEDULES: [(Part, u64, usize); 2] = [(Part::Dev, 1000, 10), (Part::HeldOut, 2000, 20)];
 
 /// The CartPole parameters that may change, with their defaults.
 const PARAMS: [(&str, f64); 5] = [
@@ -76,6 +74,13 @@ impl Part {
         match self {
             Part::Dev => "dev",
             Part::HeldOut => "held-out",
+        }
+    }
+    /// This part's schedule seeds.
+    pub fn schedule_seeds(self) -> std::ops::Range<u64> {
+        match self {
+            Part::Dev => 1000..1010,
+            Part::HeldOut => 2000..2020,
         }
     }
     /// The first seed of the runs of this part's schedules.
@@ -171,12 +176,7 @@ pub fn cartpole_schedule(seed: u64) -> Drawn {
 /// The experiments of one part of `robustness-cartpole`: one per schedule,
 /// `methods` × 3 seeds, [`SUITE_EPISODES`] episodes.
 pub fn robustness_cartpole(part: Part, methods: &[&str]) -> Vec<ExperimentConfig> {
-    let (_, first, n) = SCHEDULES
-        .iter()
-        .copied()
-        .find(|(p, _, _)| *p == part)
-        .unwrap_or((part, 0, 0));
-    (first..first + n as u64)
+    part.schedule_seeds()
         .map(|seed| {
             let d = cartpole_schedule(seed);
             let mut c = ExperimentConfig::new(

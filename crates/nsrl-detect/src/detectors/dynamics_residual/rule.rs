@@ -258,7 +258,11 @@ impl DynamicsResidual {
         }
         // A post-change episode is tested against the past worlds (all but
         // those that declare the change, tested below).
-        let mut post_change = self.worlds.is_some().then(|| episode.to_vec());
+        let mut post_change = self
+            .worlds
+            .as_ref()
+            .is_some_and(Worlds::searching)
+            .then(|| episode.to_vec());
         match t {
             Some(t) if t.anomalous => {
                 self.pending.push((episode.into_owned(), t));
@@ -297,7 +301,7 @@ impl DynamicsResidual {
                         };
                         let ret = self.worlds.as_mut().and_then(|w| {
                             pending
-                                .iter()
+                                .into_iter()
                                 .find_map(|(ep, t)| w.observe(&self.cfg, t.index, ep))
                         });
                         if let Some(ret) = ret {
@@ -315,7 +319,7 @@ impl DynamicsResidual {
             }
         }
         let ret = match (post_change, self.worlds.as_mut()) {
-            (Some(ep), Some(w)) => w.observe(&self.cfg, index, &ep),
+            (Some(ep), Some(w)) => w.observe(&self.cfg, index, ep),
             _ => None,
         };
         if let Some(ret) = ret {

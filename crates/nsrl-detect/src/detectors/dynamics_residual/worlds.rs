@@ -84,6 +84,12 @@ impl Worlds {
         });
     }
 
+    /// Whether a search for a return is under way (episodes fed now are
+    /// post-change episodes to [`Worlds::observe`]).
+    pub(super) fn searching(&self) -> bool {
+        self.search.is_some()
+    }
+
     /// Tests post-change episode `index` against every past world; on a
     /// recognised return, that world leaves the archive and is returned
     /// with the search's episodes (this one included).
@@ -91,20 +97,20 @@ impl Worlds {
         &mut self,
         cfg: &DynamicsResidualConfig,
         index: i64,
-        episode: &[Transition],
+        episode: Vec<Transition>,
     ) -> Option<Return> {
         let s = self.search.as_mut()?;
         if i128::from(index) - i128::from(s.onset) >= i128::from(self.window) {
             self.search = None;
             return None;
         }
-        s.episodes.push(episode.to_vec());
         for (run, (_, m)) in s.runs.iter_mut().zip(&self.archive) {
-            match test(cfg, m.as_ref(), index, episode, false) {
+            match test(cfg, m.as_ref(), index, &episode, false) {
                 Some(t) if !t.anomalous => *run = (run.0 + 1, run.1 + t.log_q),
                 _ => *run = (0, 0.0),
             }
         }
+        s.episodes.push(episode);
         let best = s
             .runs
             .iter()
