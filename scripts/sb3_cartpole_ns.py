@@ -4,6 +4,9 @@ the reference for nsrl's PPO (issue 18, "a baseline as strong as SB3's").
 
     python scripts/sb3_cartpole_ns.py --seeds 0-7 --out scripts/data/sb3_cartpole_ns.json
 
+(The committed file holds seeds 0-10: 0-7 from that command, 8, 9 and 10
+each from `--seeds N --out` of its own, their `runs` appended.)
+
 cartpole-ns is Gymnasium's CartPole-v1 whose (gravity, masspole, force_mag)
 are (9.8, 0.1, 10) for episodes 0-499, (20, 10, 10) for 500-999 and
 (9.8, 0.1, 30) for 1000-1499 (thesis Table 3.1; nsrl-envs' `cartpole-ns`),

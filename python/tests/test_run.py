@@ -32,7 +32,7 @@ stages = [{ gravity = 9.8 }, { gravity = 20.0 }]
 """
 
 # Timing fields differ from run to run.
-VOLATILE = {"wall_s", "steps_per_s", "out"}
+VOLATILE = {"wall_s", "steps_per_s", "wall_s_per_run", "time_vs_ppo", "out"}
 
 
 def _stable(s):

@@ -75,7 +75,7 @@ fn matmul(
 
 /// Forward through an MLP; returns the input and every layer's output
 /// (hidden layers after the activation, the last one linear).
-fn forward(
+pub(crate) fn forward(
     layout: &ParamLayout,
     theta: &[f32],
     layers: &[(usize, usize)],
@@ -117,7 +117,7 @@ fn forward(
 /// Backward through an MLP given `d_out` = dLoss/d(last output); adds the
 /// weight and bias gradients into `grad`.
 #[allow(clippy::too_many_arguments)]
-fn backward(
+pub(crate) fn backward(
     layout: &ParamLayout,
     theta: &[f32],
     layers: &[(usize, usize)],

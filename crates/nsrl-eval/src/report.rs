@@ -385,7 +385,7 @@ pub fn markdown(input: &Summary) -> String {
     }
     s.push_str("\n## Reward\n\n");
     s.push_str(
-        "| method | cumulative reward (mean ± 95 %) | vs ppo | mean return after the first change | env steps/s per run |\n|---|---|---|---|---|\n",
+        "| method | cumulative reward (mean ± 95 %) | vs ppo | mean return after the first change | env steps/s per run | time per step × ppo |\n|---|---|---|---|---|---|\n",
     );
     let ppo = input
         .methods
@@ -401,13 +401,15 @@ pub fn markdown(input: &Summary) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} ± {} | {} | {} | {} |",
+            "| {} | {} ± {} | {} | {} | {} | {} |",
             m.method,
             fmt_num(m.cumulative_reward.mean, 0),
             fmt_num(m.cumulative_reward.half_width(), 0),
             vs,
             fmt_num(m.mean_return_after_first_change, 1),
-            fmt_num(m.steps_per_s, 0)
+            fmt_num(m.steps_per_s, 0),
+            m.time_vs_ppo
+                .map_or_else(|| "–".into(), |t| format!("{t:.2}"))
         );
     }
     s.push_str("\n![episode return](rewards.png)\n\n![detections](detections.png)\n");
@@ -482,6 +484,8 @@ mod tests {
             cumulative_reward: crate::reward::mean_ci(&[19990.0, 20000.0, 20010.0], 0.95),
             mean_return_after_first_change: 40.0,
             steps_per_s: 1000.0,
+            wall_s_per_run: 1.0,
+            time_vs_ppo: None,
             returns: returns.clone(),
             thesis_f1: Some(1.0),
             thesis_detected: Some("{508, 1021}".into()),

@@ -53,6 +53,15 @@ pub struct MethodSummary {
     pub mean_return_after_first_change: f64,
     /// Mean env steps per second per run (learning included).
     pub steps_per_s: f64,
+    /// Mean wall time of one run, seconds (0 in summaries written before
+    /// it was recorded).
+    #[serde(default)]
+    pub wall_s_per_run: f64,
+    /// The method's time per env step over plain PPO's in the same
+    /// experiment (PPO's mean steps/s over this method's): its cost over
+    /// its base learner. `None` when the experiment has no `ppo` row.
+    #[serde(default)]
+    pub time_vs_ppo: Option<f64>,
     /// Per seed, the return of every episode (kept so the report can be
     /// rebuilt from this file).
     pub returns: Vec<Vec<f64>>,
@@ -94,6 +103,8 @@ pub struct RunOutcome {
     pub detections: Vec<u64>,
     /// Env steps per second.
     pub steps_per_s: f64,
+    /// Wall time of the run, seconds.
+    pub wall_s: f64,
 }
 
 fn mean_or_nan(xs: &[f64]) -> f64 {
@@ -101,6 +112,21 @@ fn mean_or_nan(xs: &[f64]) -> f64 {
         f64::NAN
     } else {
         xs.iter().sum::<f64>() / xs.len() as f64
+    }
+}
+
+/// Fills each method's [`MethodSummary::time_vs_ppo`] from the `ppo` row's
+/// speed (left `None` without one, or where a speed is not positive).
+pub fn set_time_vs_ppo(methods: &mut [MethodSummary]) {
+    let ppo = methods
+        .iter()
+        .find(|m| m.method == "ppo")
+        .map(|m| m.steps_per_s);
+    for m in methods.iter_mut() {
+        m.time_vs_ppo = match ppo {
+            Some(p) if p > 0.0 && m.steps_per_s > 0.0 => Some(p / m.steps_per_s),
+            _ => None,
+        };
     }
 }
 
@@ -145,6 +171,7 @@ pub fn summarize_method(
         .map(|r| mean_after(&r.returns, first))
         .collect();
     let speeds: Vec<f64> = runs.iter().map(|r| r.steps_per_s).collect();
+    let walls: Vec<f64> = runs.iter().map(|r| r.wall_s).collect();
     MethodSummary {
         method: method.to_string(),
         oracle,
@@ -165,6 +192,8 @@ pub fn summarize_method(
         } else {
             mean_or_nan(&speeds)
         },
+        wall_s_per_run: mean_or_nan(&walls),
+        time_vs_ppo: None,
         returns: runs.iter().map(|r| r.returns.clone()).collect(),
         thesis_f1: thesis.0,
         thesis_detected: thesis.1,
@@ -181,7 +210,31 @@ mod tests {
             returns: vec![10.0, 20.0, 30.0, 40.0],
             detections,
             steps_per_s: 100.0 * (seed + 1) as f64,
+            wall_s: 2.0 + seed as f64,
         }
+    }
+
+    #[test]
+    fn time_vs_ppo_is_ppo_speed_over_the_method_speed() {
+        // Hand calculation: ppo runs at 100 and 200 steps/s (mean 150), the
+        // method at 100 (seed 0 only): 150 / 100 = 1.5; ppo's own is 1.
+        let ppo = summarize_method(
+            "ppo",
+            false,
+            &[run(0, vec![]), run(1, vec![])],
+            &[2],
+            1,
+            (None, None),
+        );
+        let slow = summarize_method("darl", false, &[run(0, vec![])], &[2], 1, (None, None));
+        assert_eq!(ppo.wall_s_per_run, 2.5);
+        let mut ms = vec![ppo, slow];
+        set_time_vs_ppo(&mut ms);
+        assert_eq!(ms[0].time_vs_ppo, Some(1.0));
+        assert_eq!(ms[1].time_vs_ppo, Some(1.5));
+        let mut alone = vec![ms[1].clone()];
+        set_time_vs_ppo(&mut alone);
+        assert_eq!(alone[0].time_vs_ppo, None);
     }
 
     #[test]

@@ -9,9 +9,11 @@
 //! tolerance = 25               # detection tolerance, episodes
 //! velocity_noise = 0.0         # σ of Gaussian noise on the velocities
 //!
-//! [ppo]                        # the learner: a preset plus overrides
+//! [ppo]                        # the learner: a preset plus overrides of any PpoConfig field
 //! preset = "thesis"
 //! learning_rate = 1e-3
+//! n_envs = 4
+//! hidden_sizes = [64, 64]
 //!
 //! [env_overrides]              # nsrl_envs::EnvOverrides: params, schedule, time limit
 //! params = { length = 0.5 }
@@ -28,7 +30,8 @@
 
 use std::collections::BTreeMap;
 
-use nsrl_agents::ppo::PpoConfig;
+use nsrl_agents::policy::Activation;
+use nsrl_agents::ppo::{GradEngine, PpoConfig};
 use nsrl_envs::EnvOverrides;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
@@ -80,17 +83,25 @@ fn default_tolerance() -> u64 {
     25
 }
 
-/// The learner: a PPO preset and a few overrides.
+/// The learner: a PPO preset and overrides of any of its fields
+/// ([`PpoConfig`]; a field left out keeps the preset's value, and the
+/// resolved config is range-checked as a whole).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PpoSection {
     /// `sb3`, `cleanrl` or `thesis`.
     #[serde(default = "default_preset")]
     pub preset: String,
+    /// Override: parallel envs per learner.
+    #[serde(default)]
+    pub n_envs: Option<usize>,
     /// Override: Adam learning rate.
     #[serde(default)]
     pub learning_rate: Option<f64>,
-    /// Override: steps per rollout.
+    /// Override: anneal the learning rate linearly to 0 over the budget.
+    #[serde(default)]
+    pub anneal_lr: Option<bool>,
+    /// Override: steps per env per rollout.
     #[serde(default)]
     pub n_steps: Option<usize>,
     /// Override: minibatch size.
@@ -99,9 +110,48 @@ pub struct PpoSection {
     /// Override: epochs per update.
     #[serde(default)]
     pub n_epochs: Option<usize>,
+    /// Override: discount γ.
+    #[serde(default)]
+    pub gamma: Option<f64>,
+    /// Override: GAE λ.
+    #[serde(default)]
+    pub gae_lambda: Option<f64>,
+    /// Override: surrogate clip range.
+    #[serde(default)]
+    pub clip_range: Option<f64>,
+    /// Override: value clip range (0: off).
+    #[serde(default)]
+    pub clip_range_vf: Option<f64>,
+    /// Override: normalise advantages per minibatch.
+    #[serde(default)]
+    pub normalize_advantage: Option<bool>,
     /// Override: entropy coefficient.
     #[serde(default)]
     pub ent_coef: Option<f64>,
+    /// Override: value-loss coefficient.
+    #[serde(default)]
+    pub vf_coef: Option<f64>,
+    /// Override: global gradient-norm clip (0: off).
+    #[serde(default)]
+    pub max_grad_norm: Option<f64>,
+    /// Override: early-stopping KL target (0: off).
+    #[serde(default)]
+    pub target_kl: Option<f64>,
+    /// Override: Adam ε.
+    #[serde(default)]
+    pub adam_eps: Option<f64>,
+    /// Override: gradient engine (`fused` or `candle`).
+    #[serde(default)]
+    pub grad_engine: Option<GradEngine>,
+    /// Override: hidden layer widths of actor and critic, e.g. `[64, 64]`.
+    #[serde(default)]
+    pub hidden_sizes: Option<Vec<usize>>,
+    /// Override: hidden activation (`tanh` or `relu`).
+    #[serde(default)]
+    pub activation: Option<Activation>,
+    /// Override: orthogonal initialisation.
+    #[serde(default)]
+    pub ortho_init: Option<bool>,
 }
 
 fn default_preset() -> String {
@@ -112,11 +162,26 @@ impl Default for PpoSection {
     fn default() -> Self {
         Self {
             preset: default_preset(),
+            n_envs: None,
             learning_rate: None,
+            anneal_lr: None,
             n_steps: None,
             batch_size: None,
             n_epochs: None,
+            gamma: None,
+            gae_lambda: None,
+            clip_range: None,
+            clip_range_vf: None,
+            normalize_advantage: None,
             ent_coef: None,
+            vf_coef: None,
+            max_grad_norm: None,
+            target_kl: None,
+            adam_eps: None,
+            grad_engine: None,
+            hidden_sizes: None,
+            activation: None,
+            ortho_init: None,
         }
     }
 }
@@ -126,20 +191,41 @@ impl PpoSection {
     pub fn resolve(&self) -> Result<PpoConfig> {
         let mut c = PpoConfig::preset(&self.preset)
             .map_err(|e| ExperimentError::field("ppo.preset", &self.preset, &e.to_string()))?;
-        if let Some(v) = self.learning_rate {
-            c.learning_rate = v;
+        // Each override replaces the preset's field of the same name.
+        macro_rules! set {
+            ($($f:ident),*) => {$(
+                if let Some(v) = &self.$f {
+                    c.$f = v.clone();
+                }
+            )*};
         }
-        if let Some(v) = self.n_steps {
-            c.n_steps = v;
+        set!(
+            n_envs,
+            learning_rate,
+            anneal_lr,
+            n_steps,
+            batch_size,
+            n_epochs,
+            gamma,
+            gae_lambda,
+            clip_range,
+            clip_range_vf,
+            normalize_advantage,
+            ent_coef,
+            vf_coef,
+            max_grad_norm,
+            target_kl,
+            adam_eps,
+            grad_engine
+        );
+        if let Some(v) = &self.hidden_sizes {
+            c.net.hidden_sizes = v.clone();
         }
-        if let Some(v) = self.batch_size {
-            c.batch_size = v;
+        if let Some(v) = self.activation {
+            c.net.activation = v;
         }
-        if let Some(v) = self.n_epochs {
-            c.n_epochs = v;
-        }
-        if let Some(v) = self.ent_coef {
-            c.ent_coef = v;
+        if let Some(v) = self.ortho_init {
+            c.net.ortho_init = v;
         }
         c.check()
             .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
@@ -370,6 +456,34 @@ mod tests {
         let e = ExperimentConfig::from_toml(&good.replace("[\"ppo\"]", "[\"ppo\", \"ppo\"]"))
             .unwrap_err();
         assert!(e.to_string().contains("at most once"), "{e}");
+    }
+
+    #[test]
+    fn ppo_overrides_replace_the_presets_fields_and_are_checked() {
+        let good =
+            "name = \"x\"\nenv = \"cartpole-ns\"\nepisodes = 100\nseeds = 2\nmethods = [\"ppo\"]\n";
+        let t = format!(
+            "{good}[ppo]\npreset = \"thesis\"\nn_envs = 4\ngamma = 0.999\ngae_lambda = 0.98\nhidden_sizes = [32, 32, 32]\nactivation = \"relu\"\ngrad_engine = \"candle\"\nanneal_lr = true\n"
+        );
+        let c = ExperimentConfig::from_toml(&t).unwrap();
+        let p = c.ppo.resolve().unwrap();
+        // The thesis preset (PpoConfig::thesis) with these seven fields changed.
+        let mut want = PpoConfig::thesis();
+        want.n_envs = 4;
+        want.gamma = 0.999;
+        want.gae_lambda = 0.98;
+        want.net.hidden_sizes = vec![32, 32, 32];
+        want.net.activation = Activation::Relu;
+        want.grad_engine = GradEngine::Candle;
+        want.anneal_lr = true;
+        assert_eq!(p, want);
+        let back = ExperimentConfig::from_toml(&c.to_toml().unwrap()).unwrap();
+        assert_eq!(back, c);
+        // The resolved config is range-checked: the error names the field.
+        let e = ExperimentConfig::from_toml(&format!("{good}[ppo]\ngamma = 1.5\n")).unwrap_err();
+        assert!(e.to_string().contains("ppo.gamma"), "{e}");
+        let e = ExperimentConfig::from_toml(&format!("{good}[ppo]\ngama = 0.9\n")).unwrap_err();
+        assert!(e.to_string().contains("unknown field `gama`"), "{e}");
     }
 
     #[test]

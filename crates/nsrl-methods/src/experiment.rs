@@ -142,7 +142,7 @@ pub fn summarize(
     change_points: &[u64],
     wall_s: f64,
 ) -> Summary {
-    let methods = results
+    let mut methods: Vec<_> = results
         .iter()
         .map(|(spec, runs)| {
             let label = spec.label();
@@ -153,6 +153,7 @@ pub fn summarize(
                     returns: r.returns.clone(),
                     detections: r.detections.clone(),
                     steps_per_s: r.record.steps_per_s,
+                    wall_s: r.record.wall_s,
                 })
                 .collect();
             let t = spec.def.thesis(cfg, &label);
@@ -166,6 +167,7 @@ pub fn summarize(
             )
         })
         .collect();
+    nsrl_eval::summary::set_time_vs_ppo(&mut methods);
     Summary {
         name: cfg.name.clone(),
         env: cfg.env.clone(),

@@ -5,14 +5,49 @@
 //!
 //! | preset | experiments |
 //! |---|---|
-//! | `chapter3-cartpole` | Table 3.3/3.5, Fig. 3.5: cartpole-ns; ppo, gem, crl-unsup, odcp, darl, darl-plus; Table 3.2 PPO; S = 250; tolerance 25; 5 seeds |
-//! | `chapter3-cartpole-ablation` | Table 3.4, Fig. 3.7/3.10: darl, darl-policy-only, darl-episodic-only, darl-oracle, restart-oracle, gem |
+//! | `chapter3-cartpole` | Table 3.3/3.5, Fig. 3.5: cartpole-ns; ppo, gem, crl-unsup, odcp, darl, darl-plus, pc; Table 3.2 PPO; S = 250; tolerance 25; 5 seeds |
+//! | `chapter3-cartpole-ablation` | Table 3.4, Fig. 3.7/3.10: ppo, darl, darl-policy-only, darl-episodic-only, darl-oracle, restart-oracle, gem, pcgrad, cagrad |
 //! | `chapter3-frequency` | Fig. 3.11: 3, 5 and 10 change points (cartpole-ns-3/5/10) |
 //! | `chapter3-window` (darl) | Table 3.6/3.7: darl with S = 100, 150, …, 350 |
 //! | `darl-plus-noise`, `darl-plus-stationary`, `darl-plus-small` (darl-plus) | its robustness checks |
 //! | `robustness-cartpole`, `robustness-cartpole-dev` ([`crate::suite`]) | drawn schedules: held-out and dev parts |
+//! | `chapter3-lunarlander` | Table 3.3/3.5 LunarLander row: lunarlander-ns (wind 0 → 5 → 10 at episodes 500, 1000 of 1500); ppo, gem, crl-unsup, odcp, darl, darl-plus, pc; [`lunarlander_ppo`]; S = 300; tolerance 25; 10 seeds |
+//! | `chapter3-lunarlander-quick` | the same methods at a budget that runs here in minutes: 600 episodes (only the change at 500 is reached and scored), 3 seeds |
+//! | `chapter3-lunarlander-ablation` | Table 3.4, Fig. 3.7/3.10 on lunarlander-ns: ppo, darl, darl-policy-only, darl-episodic-only, darl-oracle, restart-oracle, gem, pcgrad, cagrad; 10 seeds |
+//! | `chapter3-lunarlander-window` | Table 3.6/3.7 on lunarlander-ns: darl with S = 150, 200, …, 400 (the thesis's S = 300 in the middle); 10 seeds |
+//!
+//! **LunarLander's PPO** ([`lunarlander_ppo`]). Table 3.2's PPO (the
+//! `thesis` preset: one env, a rollout of 128 steps, minibatches of 32,
+//! lr 1e-3, γ 0.99, no entropy bonus) does not learn to land within 1500
+//! episodes of lunarlander-ns: its return stays negative, so no detector or
+//! adapter can be judged on it. The LunarLander presets keep Table 3.2's
+//! budget (1500 episodes), its networks (2 × 64 tanh actor and critic,
+//! orthogonal init) and its rollout of 128 steps (per env), clip 0.2,
+//! value coefficient 0.5 and gradient clip 0.5, and change:
+//!
+//! - γ 0.999 and GAE λ 0.98 (SB3 rl-zoo's LunarLander values): an episode
+//!   lasts up to 1000 steps and the landing bonus or crash penalty comes at
+//!   its end, hundreds of steps after the actions that earn it;
+//! - an entropy bonus of 0.01 (rl-zoo's), to keep exploring;
+//! - 4 envs × 128 steps per update instead of 1 × 128: with one env the
+//!   same settings learned far more slowly per episode on a dev seed (and
+//!   with lr 1e-3 learned, then collapsed in the last stage), and
+//!   the rl-zoo's 16 envs × 1024 steps leave only a few dozen updates in
+//!   1500 episodes. DARL's policy detector counts its window S in updates
+//!   (no alarm until S have been seen), and more envs per update mean fewer
+//!   updates per episode: with 4 × 128 the S = 300 window fills at about the
+//!   first change (episode 500; on some seeds a few updates after it), where
+//!   Table 3.2's one env would have filled it long before; 8 envs leave it
+//!   far from full. S in updates thus covers fewer episodes than with
+//!   Table 3.2's rollout; the `-window` sweep (S = 150 … 400) is there to
+//!   show how much that matters;
+//! - minibatches of 64 (rl-zoo's; 4 epochs kept) and lr 5e-4, between
+//!   rl-zoo's 3e-4 and Table 3.2's 1e-3.
+//!
+//! Chosen on seeds 0–2 and checked on held-out seeds 10–12; the presets
+//! run seeds 0–9, so their first three are the seeds it was chosen on.
 
-use crate::config::ExperimentConfig;
+use crate::config::{ExperimentConfig, PpoSection};
 
 /// A named list of experiments.
 #[derive(Debug, Clone)]
@@ -31,32 +66,70 @@ pub fn base(name: &str, env: &str, methods: &[&str]) -> ExperimentConfig {
     ExperimentConfig::new(name, env, 1500, 5, methods)
 }
 
+/// The PPO of the LunarLander presets: the `thesis` preset (Table 3.2) with
+/// SB3 rl-zoo's γ, GAE λ, entropy bonus and minibatch, 4 envs and lr 5e-4
+/// (what differs from Table 3.2 and why: the module docs).
+/// `scripts/sb3_lunarlander_ns.py` runs SB3's PPO with the same values.
+pub fn lunarlander_ppo() -> PpoSection {
+    PpoSection {
+        n_envs: Some(4),
+        n_steps: Some(128),
+        batch_size: Some(64),
+        n_epochs: Some(4),
+        learning_rate: Some(5e-4),
+        gamma: Some(0.999),
+        gae_lambda: Some(0.98),
+        ent_coef: Some(0.01),
+        ..PpoSection::default()
+    }
+}
+
+/// DARL's window S on LunarLander (Table 3.6), in updates.
+pub const LUNARLANDER_WINDOW: i64 = 300;
+
+/// A LunarLander experiment: lunarlander-ns (Table 3.1's wind schedule,
+/// 1500 episodes), [`lunarlander_ppo`], 10 seeds, and DARL's S = 300 when
+/// a DARL variant runs.
+pub fn lunarlander(name: &str, methods: &[&str]) -> ExperimentConfig {
+    let mut c = ExperimentConfig::new(name, "lunarlander-ns", 1500, 10, methods);
+    c.ppo = lunarlander_ppo();
+    if methods
+        .iter()
+        .any(|m| m.starts_with("darl") && !m.starts_with("darl-plus"))
+    {
+        c.set_option("darl", "policy_window", LUNARLANDER_WINDOW);
+    }
+    c
+}
+
 /// The presets that compare several methods (the registry adds those of
 /// single methods: [`crate::registry::Registry::presets`]).
 pub fn shared() -> Vec<Preset> {
-    let main = ["ppo", "gem", "crl-unsup", "odcp", "darl", "darl-plus"];
+    // Table 3.3's methods (its rows: ODCP, CRL-Unsup, DARL, PC) with ppo,
+    // gem and nsrl's darl-plus.
+    let main = ["ppo", "gem", "crl-unsup", "odcp", "darl", "darl-plus", "pc"];
+    let ablation = [
+        "ppo",
+        "darl",
+        "darl-policy-only",
+        "darl-episodic-only",
+        "darl-oracle",
+        "restart-oracle",
+        "gem",
+        "pcgrad",
+        "cagrad",
+    ];
     vec![
         Preset {
             name: "chapter3-cartpole",
-            description: "Table 3.3/3.5: ppo, gem, crl-unsup, odcp, darl, darl-plus on cartpole-ns",
+            description: "Table 3.3/3.5: ppo, gem, crl-unsup, odcp, darl, darl-plus, pc on cartpole-ns",
             experiments: vec![base("chapter3-cartpole", "cartpole-ns", &main)],
         },
         Preset {
             name: "chapter3-cartpole-ablation",
             description:
-                "Table 3.4, Fig. 3.7/3.10: joint vs policy-only vs episodic-only detection, oracles",
-            experiments: vec![base(
-                "chapter3-cartpole-ablation",
-                "cartpole-ns",
-                &[
-                    "darl",
-                    "darl-policy-only",
-                    "darl-episodic-only",
-                    "darl-oracle",
-                    "restart-oracle",
-                    "gem",
-                ],
-            )],
+                "Table 3.4, Fig. 3.7/3.10: joint vs policy-only vs episodic-only detection, oracles, gem/pcgrad/cagrad, ppo",
+            experiments: vec![base("chapter3-cartpole-ablation", "cartpole-ns", &ablation)],
         },
         Preset {
             name: "chapter3-frequency",
@@ -72,6 +145,41 @@ pub fn shared() -> Vec<Preset> {
                 })
                 .collect(),
         },
+        Preset {
+            name: "chapter3-lunarlander",
+            description: "Table 3.3/3.5: ppo, gem, crl-unsup, odcp, darl, darl-plus, pc on lunarlander-ns (10 seeds)",
+            experiments: vec![lunarlander("chapter3-lunarlander", &main)],
+        },
+        Preset {
+            name: "chapter3-lunarlander-quick",
+            description:
+                "chapter3-lunarlander in minutes: 600 episodes (the change at 500 only), 3 seeds",
+            experiments: vec![{
+                let mut c = lunarlander("chapter3-lunarlander-quick", &main);
+                c.episodes = 600;
+                c.budget_cut = true;
+                c.seeds = 3;
+                c
+            }],
+        },
+        Preset {
+            name: "chapter3-lunarlander-ablation",
+            description:
+                "Table 3.4, Fig. 3.7/3.10 on lunarlander-ns: detection ablations, oracles, gem/pcgrad/cagrad, ppo",
+            experiments: vec![lunarlander("chapter3-lunarlander-ablation", &ablation)],
+        },
+        Preset {
+            name: "chapter3-lunarlander-window",
+            description: "Table 3.6/3.7 on lunarlander-ns: DARL with windows S = 150..400",
+            experiments: [150, 200, 250, 300, 350, 400]
+                .iter()
+                .map(|&w| {
+                    let mut c = lunarlander(&format!("chapter3-lunarlander-window-{w}"), &["darl"]);
+                    c.set_option("darl", "policy_window", w as i64);
+                    c
+                })
+                .collect(),
+        },
     ]
 }
 
@@ -84,7 +192,7 @@ mod tests {
     fn every_preset_checks_round_trips_and_unknown_lists_known() {
         let reg = Registry::builtin();
         let all = reg.presets();
-        assert_eq!(all.len(), 9);
+        assert_eq!(all.len(), 13);
         for p in &all {
             assert!(!p.experiments.is_empty());
             for e in &p.experiments {
@@ -99,5 +207,32 @@ mod tests {
             e.contains("chapter3-cartpole-ablation") && e.contains("darl-plus-small"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn lunarlander_ppo_is_table_32s_networks_with_the_sb3_scripts_values() {
+        // scripts/sb3_lunarlander_ns.py runs SB3 with these values.
+        let c = lunarlander_ppo().resolve().unwrap();
+        assert_eq!(
+            (c.n_envs, c.n_steps, c.batch_size, c.n_epochs),
+            (4, 128, 64, 4)
+        );
+        assert_eq!(
+            (c.learning_rate, c.gamma, c.gae_lambda, c.ent_coef),
+            (5e-4, 0.999, 0.98, 0.01)
+        );
+        assert_eq!(
+            (c.clip_range, c.clip_range_vf, c.vf_coef, c.max_grad_norm),
+            (0.2, 0.0, 0.5, 0.5)
+        );
+        let thesis = nsrl_agents::ppo::PpoConfig::thesis();
+        assert_eq!(c.net, thesis.net);
+        assert!(!c.anneal_lr && c.target_kl == 0.0);
+        let reg = Registry::builtin();
+        for name in ["chapter3-lunarlander", "chapter3-lunarlander-ablation"] {
+            let e = &reg.preset(name).unwrap().experiments[0];
+            assert_eq!((e.episodes, e.seeds), (1500, 10), "{name}");
+            assert_eq!(e.options("darl")["policy_window"].as_integer(), Some(300));
+        }
     }
 }

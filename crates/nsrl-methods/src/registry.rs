@@ -11,7 +11,7 @@ use crate::error::{ExperimentError, Result};
 use crate::gradient::Gradient;
 use crate::method::{MethodDef, OracleMode};
 use crate::methods::darl::Mode;
-use crate::methods::{crl_unsup, darl, darl_plus, gem, odcp, ppo, restart};
+use crate::methods::{cagrad, crl_unsup, darl, darl_plus, gem, odcp, pc, pcgrad, ppo, restart};
 use crate::presets::{self, Preset};
 
 /// A list of methods.
@@ -61,9 +61,12 @@ impl Registry {
             .with(Gradient(darl::Darl(Mode::EpisodicOnly)))
             .with(Gradient(darl_plus::DarlPlus))
             .with(Gradient(gem::Gem))
+            .with(Gradient(pcgrad::Pcgrad))
+            .with(Gradient(cagrad::Cagrad))
             .with(Gradient(crl_unsup::CrlUnsup))
             .with(Gradient(odcp::Odcp))
             .with(Gradient(restart::Restart))
+            .with(Gradient(pc::Pc))
     }
 
     /// This registry with one more method (replacing one of the same name).

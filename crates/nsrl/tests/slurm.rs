@@ -122,8 +122,9 @@ fn summary_numbers(dir: &Path) -> serde_json::Value {
     fn strip(v: &mut serde_json::Value) {
         match v {
             serde_json::Value::Object(m) => {
-                m.remove("wall_s");
-                m.remove("steps_per_s");
+                for k in ["wall_s", "steps_per_s", "wall_s_per_run", "time_vs_ppo"] {
+                    m.remove(k);
+                }
                 m.values_mut().for_each(strip);
             }
             serde_json::Value::Array(a) => a.iter_mut().for_each(strip),

@@ -8,6 +8,9 @@
 //!   a second-order-cone program in the span of the gradients, solved with
 //!   clarabel, with the infeasible fallbacks SPEC.md asks for.
 //! * [`gem`]: GEM's projection (dual QP with margin).
+//! * [`pcgrad`]: PCGrad's projection off each conflicting stored gradient.
+//! * [`cagrad`]: CAGrad's conflict-averse direction (a small SOCP on the
+//!   Gram matrix, solved with clarabel).
 //! * [`ewc`]: elastic weight consolidation with a diagonal Fisher.
 //! * [`quadratic`]: a weighted quadratic penalty `(λ/2) Σ w (θ − a)²` as a
 //!   loss term — an [`crate::hook::UpdateHook`] using `extra_loss` (L2
@@ -26,10 +29,13 @@
 //! assert!(ip >= -1e-5);
 //! ```
 
+pub mod cagrad;
+pub mod consolidation;
 pub mod darl;
 pub mod ewc;
 pub mod gem;
 pub mod gram;
+pub mod pcgrad;
 pub mod quadratic;
 
 /// Errors from adapters: malformed inputs (never an infeasible problem,

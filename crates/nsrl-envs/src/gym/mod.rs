@@ -34,6 +34,9 @@
 //! * [`make`] / [`make_vector`]: a `gym:` id or a bridged preset as one
 //!   [`GymEnv`] (an [`Env`]) or a [`GymVectorEnv`] (several envs per worker,
 //!   several workers, stepped in parallel; a [`VectorEnv`]).
+//! * [`make_vector_with`]: the same with an experiment's overrides and one
+//!   schedule counter over all sub-envs, bit-identical to sequential
+//!   `registry::make_with` copies (what `nsrl run` steps).
 //! * `gym:<ID>?k=v&...`: keyword arguments for `gymnasium.make` (values read
 //!   as JSON where they parse); `gym:module:Id` imports `module` first
 //!   (Gymnasium's own syntax); ids starting with `MiniGrid-`, `BabyAI-` or
@@ -131,6 +134,49 @@ pub fn make_vector(
         num_workers,
         seed,
     )?)))
+}
+
+/// Makes `num_envs` copies of a bridged id with an experiment's overrides
+/// in `num_workers` worker processes, as one [`GymVectorEnv`] whose copies
+/// step in parallel and whose schedule counts the episodes of all copies
+/// together: the same observations, rewards, episode ends and stages, bit
+/// for bit, as a [`crate::vector::SyncVectorEnv`] of
+/// [`crate::registry::make_with`] copies (copy `i` with seed `seed + i`)
+/// after [`crate::vector::SyncVectorEnv::share_schedule_if_scheduled`].
+///
+/// Returns `Ok(None)` when `id` is not bridged, or when the overrides ask
+/// for what the workers cannot give exactly (a schedule counted in steps):
+/// make those copies one by one with `make_with` instead.
+pub fn make_vector_with(
+    id: &str,
+    num_envs: usize,
+    num_workers: usize,
+    seed: u64,
+    overrides: &crate::registry::EnvOverrides,
+) -> Result<Option<GymVectorEnv>, EnvError> {
+    // Checks the id and the overrides before any worker starts.
+    let schedule = crate::registry::schedule_of(id, overrides)?;
+    let Some((cfg, _)) = config_of(id)? else {
+        return Ok(None);
+    };
+    if schedule
+        .as_ref()
+        .is_some_and(|s| s.unit != crate::schedule::Unit::Episodes)
+    {
+        return Ok(None);
+    }
+    let shared = schedule.is_some();
+    let mut v = GymVectorEnv::new(&cfg, schedule, num_envs, num_workers, seed)?;
+    if let Some(m) = overrides.max_episode_steps {
+        v.set_time_limit(m)?;
+    }
+    if shared {
+        v.share_schedule()?;
+    }
+    for (k, &value) in &overrides.params {
+        v.set_param_all(k, value)?;
+    }
+    Ok(Some(v))
 }
 
 /// The bridged preset ids with a one-line description each.

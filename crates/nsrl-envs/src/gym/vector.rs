@@ -9,13 +9,30 @@
 //! the sub-environment's next episode starts a new schedule stage: then nsrl
 //! sets the stage's parameters and resets it with one more request, so the
 //! change applies exactly at the episode the schedule names.
+//!
+//! By default the schedule counts each sub-environment's own episodes (as
+//! `nsrl train` wants). [`GymVectorEnv::share_schedule`] makes it count the
+//! episodes of all sub-environments together instead, exactly as
+//! [`crate::vector::SyncVectorEnv::share_schedule`] does for copies stepped
+//! one after the other: the resets of one step take the shared count in
+//! sub-environment order (sub-env `i`'s reset sees the episodes started by
+//! sub-envs `0..i` on the same step), and the stage of each reset is decided
+//! here in that order. A worker resets a finished sub-env within its step
+//! answer only when every count that reset could take maps to the stage
+//! already in force there; otherwise nsrl sets the new stage and resets it
+//! with one more request. [`GymVectorEnv::set_time_limit`] and
+//! [`GymVectorEnv::set_param_all`] apply an experiment's time limit and
+//! fixed parameters as [`crate::registry::make_with`] does for one copy, so
+//! [`super::make_vector_with`] gives the same observations, rewards and
+//! stages as a `SyncVectorEnv` of `make_with` copies with a shared schedule.
 
 use super::config::GymConfig;
 use super::env::{make_in, set_attr_in};
 use super::protocol::{self, op, MadeInfo, Reader};
 use super::worker::Worker;
 use crate::env::{check_action, Action, EnvError, Info};
-use crate::schedule::Schedule;
+use crate::params::check_param;
+use crate::schedule::{Schedule, Unit};
 use crate::space::Space;
 use crate::vector::{EpisodeEnd, VecStep, VectorEnv};
 
@@ -35,6 +52,11 @@ pub struct GymVectorEnv {
     first_seed: Option<u64>,
     started: bool,
     broken: Option<String>,
+    /// Episodes started by all sub-envs together, when the schedule is
+    /// shared ([`GymVectorEnv::share_schedule`]).
+    shared: Option<u64>,
+    /// A time limit nsrl applies on top of Gymnasium's own.
+    time_limit: Option<u64>,
 }
 
 impl GymVectorEnv {
@@ -99,6 +121,8 @@ impl GymVectorEnv {
             first_seed: Some(seed),
             started: false,
             broken: None,
+            shared: None,
+            time_limit: None,
         };
         if v.schedule.is_some() {
             for w in 0..v.workers.len() {
@@ -126,6 +150,70 @@ impl GymVectorEnv {
     /// Episodes started so far by each sub-environment.
     pub fn episodes_started(&self) -> &[u64] {
         &self.episodes
+    }
+
+    /// Makes the schedule count the episodes of all sub-environments
+    /// together (see the module docs), as
+    /// [`crate::vector::SyncVectorEnv::share_schedule`] does. Call it before
+    /// the first `reset`; the schedule must count episodes.
+    pub fn share_schedule(&mut self) -> Result<(), EnvError> {
+        if self.started {
+            return Err(EnvError::Config(
+                "share_schedule must be called before the vector env's first reset".into(),
+            ));
+        }
+        match &self.schedule {
+            None => Err(EnvError::Config(format!(
+                "'{}' has no schedule to share",
+                self.id
+            ))),
+            Some(s) if s.unit != Unit::Episodes => Err(EnvError::Unsupported(format!(
+                "'{}': a shared schedule counted in {} is not supported by the worker vector env",
+                self.id, s.unit
+            ))),
+            Some(_) => {
+                self.shared = Some(0);
+                Ok(())
+            }
+        }
+    }
+
+    /// Truncates every episode after `max_episode_steps` steps (on top of
+    /// Gymnasium's own limit), as [`crate::wrappers::TimeLimit`] does.
+    pub fn set_time_limit(&mut self, max_episode_steps: u64) -> Result<(), EnvError> {
+        if max_episode_steps == 0 {
+            return Err(EnvError::Config(
+                "max_episode_steps must be >= 1, got 0".into(),
+            ));
+        }
+        self.time_limit = Some(max_episode_steps);
+        Ok(())
+    }
+
+    /// Sets hidden parameter `name` in every sub-environment (it persists
+    /// until a stage that names it comes into force), as
+    /// [`crate::env::Env::set_param`] does on one.
+    pub fn set_param_all(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
+        let k = check_param(&self.id, &self.made.params, name, value)?;
+        let mut stored = value;
+        for w in 0..self.workers.len() {
+            stored = set_attr_in(&mut self.workers[w], None, name, value)?;
+        }
+        self.made.params[k].value = stored;
+        Ok(())
+    }
+
+    /// The stage the next episode of sub-env `i` starts under, counting
+    /// that episode (on the shared counter, or the sub-env's own count).
+    fn next_episode_stage(&mut self, i: usize) -> usize {
+        let index = match &mut self.shared {
+            Some(c) => {
+                *c += 1;
+                *c - 1
+            }
+            None => self.episodes[i],
+        };
+        self.schedule.as_ref().map_or(0, |s| s.stage_at(index))
     }
 
     /// Sets the parameters of `stage` on one sub-env (`Some(local index)`)
@@ -198,23 +286,22 @@ impl GymVectorEnv {
         unreachable!("every sub-env has a worker")
     }
 
-    /// Starts a new episode in sub-envs `envs` (applying due stage changes),
-    /// with the given seeds; returns their first observations.
+    /// Starts a new episode in sub-envs `envs` under the given stages
+    /// (applying those not in force yet), with the given seeds; returns
+    /// their first observations.
     fn reset_some(
         &mut self,
         envs: &[usize],
         seeds: &[Option<u64>],
+        targets: &[usize],
     ) -> Result<Vec<Vec<f32>>, EnvError> {
         let mut per_worker: Vec<Vec<(usize, usize, Option<u64>)>> =
             vec![Vec::new(); self.workers.len()];
-        for (&i, &seed) in envs.iter().zip(seeds) {
+        for ((&i, &seed), &target) in envs.iter().zip(seeds).zip(targets) {
             let (w, j) = self.slot(i);
-            if let Some(s) = &self.schedule {
-                let target = s.stage_at(self.episodes[i]);
-                if target != self.stage[i] {
-                    self.apply_stage(w, Some(j), target)?;
-                    self.stage[i] = target;
-                }
+            if target != self.stage[i] {
+                self.apply_stage(w, Some(j), target)?;
+                self.stage[i] = target;
             }
             per_worker[w].push((i, j, seed));
         }
@@ -270,7 +357,8 @@ impl VectorEnv for GymVectorEnv {
             .iter()
             .map(|&i| seed.map(|s| s.wrapping_add(i as u64)))
             .collect();
-        let obs = self.reset_some(&all, &seeds)?;
+        let targets: Vec<usize> = all.iter().map(|&i| self.next_episode_stage(i)).collect();
+        let obs = self.reset_some(&all, &seeds, &targets)?;
         self.started = true;
         Ok(obs)
     }
@@ -289,11 +377,16 @@ impl VectorEnv for GymVectorEnv {
         for a in actions {
             check_action(&self.made.act_space, a)?;
         }
-        // Autoreset in the worker unless the next episode starts a new stage.
+        // Autoreset in the worker unless the next episode starts a new stage
+        // (or may: with a shared count, sub-env i's reset on this step takes
+        // one of the counts c ..= c + i).
         let autoreset: Vec<bool> = (0..n)
-            .map(|i| match &self.schedule {
-                Some(s) => s.stage_at(self.episodes[i]) == self.stage[i],
-                None => true,
+            .map(|i| match (&self.schedule, self.shared) {
+                (Some(s), Some(c)) => {
+                    s.stage_at(c) == self.stage[i] && s.stage_at(c + i as u64) == self.stage[i]
+                }
+                (Some(s), None) => s.stage_at(self.episodes[i]) == self.stage[i],
+                (None, _) => true,
             })
             .collect();
         let mut reqs = Vec::with_capacity(self.workers.len());
@@ -320,13 +413,13 @@ impl VectorEnv for GymVectorEnv {
             episode: vec![None; n],
             info: vec![Info::default(); n],
         };
-        let mut to_reset = Vec::new();
+        let mut ended = Vec::new();
         for (w, a) in answers {
             let mut r = Reader::new(&a, 1);
             for &i in &self.members[w] {
                 let reward = r.f64()?;
                 let term = r.u8()? != 0;
-                let trunc = r.u8()? != 0;
+                let mut trunc = r.u8()? != 0;
                 let reset_done = r.u8()? != 0;
                 r.obs(self.made.obs_dtype, self.obs_len, &mut out.obs[i])?;
                 if reset_done {
@@ -343,6 +436,9 @@ impl VectorEnv for GymVectorEnv {
                 }
                 self.returns[i] += reward;
                 self.lengths[i] += 1;
+                if self.time_limit.is_some_and(|m| self.lengths[i] >= m) {
+                    trunc = true;
+                }
                 out.reward[i] = reward;
                 out.terminated[i] = term;
                 out.truncated[i] = trunc;
@@ -352,19 +448,29 @@ impl VectorEnv for GymVectorEnv {
                         length: self.lengths[i],
                         stage: self.stage[i],
                     });
-                    if reset_done {
-                        self.episodes[i] += 1;
-                        self.returns[i] = 0.0;
-                        self.lengths[i] = 0;
-                    } else {
-                        to_reset.push(i);
-                    }
+                    ended.push((i, reset_done));
                 }
+            }
+        }
+        // The next episodes start in sub-env order (the answers came in
+        // worker order, and each worker holds consecutive sub-envs).
+        ended.sort_unstable_by_key(|&(i, _)| i);
+        let (mut to_reset, mut targets) = (Vec::new(), Vec::new());
+        for (i, reset_done) in ended {
+            let target = self.next_episode_stage(i);
+            if reset_done {
+                debug_assert_eq!(target, self.stage[i], "autoreset across a stage change");
+                self.episodes[i] += 1;
+                self.returns[i] = 0.0;
+                self.lengths[i] = 0;
+            } else {
+                to_reset.push(i);
+                targets.push(target);
             }
         }
         if !to_reset.is_empty() {
             let seeds = vec![None; to_reset.len()];
-            let first = self.reset_some(&to_reset, &seeds)?;
+            let first = self.reset_some(&to_reset, &seeds, &targets)?;
             for (&i, o) in to_reset.iter().zip(first) {
                 out.final_obs[i] = Some(std::mem::replace(&mut out.obs[i], o));
             }

@@ -5,21 +5,28 @@
 //! |---|---|---|
 //! | [`ppo`] | none | none |
 //! | [`darl`] (`darl`, `darl-policy-only`, `darl-episodic-only`) | policy d_c (3σ window) joined with episodic MMD within 3 updates | DARL's gradient constraint |
-//! | [`darl_plus`] | nsrl-detect's dynamics-residual detector with confirmation | DARL's direction constraints (Eq. 3.11) |
+//! | [`darl_plus`] | nsrl-detect's dynamics-residual detector with confirmation | `reuse`: resumes a recognised world's best learner, on trial (or DARL's direction constraints, `adapter = "constraints"`) |
 //! | [`gem`] | true change points (as the thesis runs it) | GEM projection |
+//! | [`pcgrad`] | true change points | PCGrad projection off conflicting stored gradients |
+//! | [`cagrad`] | true change points | CAGrad's conflict-averse direction |
 //! | [`crl_unsup`] | reward moving averages (short − long < threshold) | EWC |
 //! | [`odcp`] | Dirichlet likelihood-ratio test | restart |
 //! | [`restart`] (`restart-oracle`) | true change points | restart |
+//! | [`pc`] | none (continual learning) | Policy Consolidation: a cascade of hidden policies tied by KL |
 //!
 //! Any method with a detector also runs in **oracle mode** with the suffix
 //! `-oracle` (`darl-oracle`, `crl-unsup-oracle`, ...): the detector is
 //! bypassed and a change is declared at every true change point. They are
 //! registered in [`crate::registry::Registry::builtin`].
 
+pub mod cagrad;
 pub mod crl_unsup;
 pub mod darl;
 pub mod darl_plus;
 pub mod gem;
+pub mod memory;
 pub mod odcp;
+pub mod pc;
+pub mod pcgrad;
 pub mod ppo;
 pub mod restart;

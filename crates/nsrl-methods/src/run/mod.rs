@@ -61,16 +61,14 @@ struct ResolvedRun<'a> {
     resolved: toml::Value,
 }
 
-/// Makes the run's vector env (the experiment's overrides and noise). With
-/// several sub-environments their schedules share one episode counter, so
-/// the change points count the episodes of all of them, as the logs do.
+/// Makes the run's vector env (the experiment's overrides and noise) as
+/// copies stepped one after the other in this thread. With several
+/// sub-environments their schedules share one episode counter, so the
+/// change points count the episodes of all of them, as the logs do. The
+/// runner itself uses [`make_run_envs`] (bridged copies in parallel).
 pub fn make_envs(cfg: &ExperimentConfig, n: usize, seed: u64) -> Result<SyncVectorEnv> {
     let env_err = |e: nsrl_envs::EnvError| ExperimentError::Invalid(format!("env: {e}"));
-    let mut ov = cfg.env_overrides.clone();
-    if cfg.velocity_noise > 0.0 {
-        ov.params
-            .insert("velocity_noise_std".into(), cfg.velocity_noise);
-    }
+    let ov = run_overrides(cfg);
     let envs: Vec<Box<dyn Env>> = (0..n)
         .map(|i| nsrl_envs::registry::make_with(&cfg.env, seed.wrapping_add(i as u64), &ov))
         .collect::<std::result::Result<_, _>>()
@@ -78,6 +76,48 @@ pub fn make_envs(cfg: &ExperimentConfig, n: usize, seed: u64) -> Result<SyncVect
     let mut v = SyncVectorEnv::new(envs).map_err(env_err)?;
     v.share_schedule_if_scheduled().map_err(env_err)?;
     Ok(v)
+}
+
+/// The run's vector env as the runner steps it, and the true change points
+/// of its environment. For a bridged id (a Gymnasium env in Python workers)
+/// with several sub-environments the sub-environments step in parallel in
+/// worker processes ([`nsrl_envs::gym::make_vector_with`]), with exactly
+/// the observations, rewards, episode ends and stages of [`make_envs`]'s
+/// sequential copies (the same overrides and noise, one shared episode
+/// counter); a schedule counted in steps keeps the sequential copies.
+/// Every other id (and one sub-environment) is [`make_envs`]'s.
+pub fn make_run_envs(
+    cfg: &ExperimentConfig,
+    n: usize,
+    seed: u64,
+) -> Result<(Box<dyn VectorEnv>, Vec<u64>)> {
+    if n > 1 {
+        let env_err = |e: nsrl_envs::EnvError| ExperimentError::Invalid(format!("env: {e}"));
+        let ov = run_overrides(cfg);
+        let workers = std::thread::available_parallelism().map_or(1, |p| p.get());
+        if let Some(v) = nsrl_envs::gym::make_vector_with(&cfg.env, n, n.min(workers), seed, &ov)
+            .map_err(env_err)?
+        {
+            let cps = nsrl_envs::registry::schedule_of(&cfg.env, &ov)
+                .map_err(env_err)?
+                .map(|s| s.change_points)
+                .unwrap_or_default();
+            return Ok((Box::new(v), cps));
+        }
+    }
+    let v = make_envs(cfg, n, seed)?;
+    let cps = v.envs()[0].change_points();
+    Ok((Box::new(v), cps))
+}
+
+/// The experiment's env overrides with its velocity noise.
+fn run_overrides(cfg: &ExperimentConfig) -> nsrl_envs::registry::EnvOverrides {
+    let mut ov = cfg.env_overrides.clone();
+    if cfg.velocity_noise > 0.0 {
+        ov.params
+            .insert("velocity_noise_std".into(), cfg.velocity_noise);
+    }
+    ov
 }
 
 /// The true change points of the experiment's environment.
@@ -192,8 +232,7 @@ pub fn run_one(
         return Ok(r);
     }
     let t0 = Instant::now();
-    let mut envs = make_envs(cfg, def.num_envs(cfg, &options)?, seed)?;
-    let cps = envs.envs()[0].change_points();
+    let (mut envs, cps) = make_run_envs(cfg, def.num_envs(cfg, &options)?, seed)?;
     write_atomic(&cfg_path, text.as_bytes())?;
     let ctx = RunContext {
         config: cfg,
@@ -208,7 +247,7 @@ pub fn run_one(
     };
     let mut method = def.build(&ctx)?;
     let mut logs = RunLogs::open(dir, &method.metric_names())?;
-    let mut rec = Recorder::new(&mut envs);
+    let mut rec = Recorder::new(&mut *envs);
     let (mut episodes, mut updates) = (0u64, 0u64);
     let (mut returns, mut detections) = (Vec::new(), Vec::new());
     while episodes < cfg.episodes {

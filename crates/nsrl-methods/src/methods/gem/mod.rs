@@ -20,16 +20,13 @@ use nsrl_agents::adapters::gem::{gem_project, GEM_RIDGE};
 use nsrl_agents::adapters::AdapterError;
 use nsrl_agents::hook::{GradContext, UpdateHook};
 use nsrl_agents::learner::Learner;
-use nsrl_agents::rollout::Minibatch;
-use rand::seq::index::sample;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{int_in, real};
 use crate::error::Result;
 use crate::gradient::{Adapter, ChangeContext, GradientMethodDef, MethodOptions};
 use crate::method::{OracleMode, RunContext};
+use crate::methods::memory::StageMemory;
 
 /// GEM's options (`[method.gem]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -70,10 +67,8 @@ impl MethodOptions for GemOptions {
 
 /// GEM's adapter.
 pub struct GemAdapter {
-    memories: Vec<Minibatch>,
+    memory: StageMemory,
     margin: f64,
-    memory_size: usize,
-    rng: ChaCha8Rng,
     projected: u64,
     fallback: u64,
     changes: u64,
@@ -105,13 +100,9 @@ pub fn gem_step(g: &[f32], memories: &[&[f32]], margin: f64) -> Result<GemStep, 
 impl GemAdapter {
     /// An adapter with no memory yet.
     pub fn new(o: &GemOptions, seed: u64) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(78);
         Self {
-            memories: Vec::new(),
+            memory: StageMemory::new(o.memory_size, seed, 78),
             margin: o.margin,
-            memory_size: o.memory_size,
-            rng,
             projected: 0,
             fallback: 0,
             changes: 0,
@@ -121,13 +112,10 @@ impl GemAdapter {
 
 impl UpdateHook for GemAdapter {
     fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> nsrl_agents::Result<()> {
-        if self.memories.is_empty() {
+        if self.memory.is_empty() {
             return Ok(());
         }
-        let mut grads = Vec::with_capacity(self.memories.len());
-        for m in &self.memories {
-            grads.push(ctx.loss.loss_and_grad(ctx.params, m)?.grad);
-        }
+        let grads = self.memory.gradients(ctx)?;
         let refs: Vec<&[f32]> = grads.iter().map(|g| g.as_slice()).collect();
         match gem_step(ctx.grad, &refs, self.margin)
             .map_err(|e| nsrl_agents::AgentError::Hook(e.to_string()))?
@@ -153,15 +141,7 @@ impl UpdateHook for GemAdapter {
 
 impl Adapter for GemAdapter {
     fn on_change(&mut self, _: &mut dyn Learner, ctx: &ChangeContext<'_>) -> Result<()> {
-        if let Some(r) = ctx.previous_rollout {
-            let n = r.len();
-            if n > 0 {
-                let k = self.memory_size.min(n);
-                let mut idx = sample(&mut self.rng, n, k).into_vec();
-                idx.sort_unstable();
-                self.memories.push(r.minibatch(&idx));
-            }
-        }
+        self.memory.store(ctx);
         self.changes += 1;
         Ok(())
     }
