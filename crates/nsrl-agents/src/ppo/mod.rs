@@ -326,6 +326,52 @@ impl Ppo {
     /// One PPO update on `rollout` (advantages must be computed: rollouts
     /// from [`Ppo::collect`] are). `hook` sees every minibatch gradient.
     pub fn update(&mut self, rollout: &Rollout, hook: &mut dyn UpdateHook) -> Result<UpdateStats> {
+        self.update_with(rollout, hook, None)
+    }
+
+    /// [`Ppo::update`] with the minibatch order given: epoch `e` visits the
+    /// rollout's transitions in the order `orders[e]` (a permutation of
+    /// `0..rollout.len()`), cut into minibatches of `batch_size`, instead of
+    /// a shuffle drawn from the learner's RNG (which is left untouched). For
+    /// replaying another library's update step for step (SB3's, in
+    /// `tests/sb3_update.rs`).
+    pub fn update_in_order(
+        &mut self,
+        rollout: &Rollout,
+        hook: &mut dyn UpdateHook,
+        orders: &[Vec<usize>],
+    ) -> Result<UpdateStats> {
+        let n = rollout.len();
+        if orders.len() != self.cfg.n_epochs {
+            return Err(AgentError::Length {
+                what: "minibatch orders (one per epoch)".into(),
+                expected: self.cfg.n_epochs,
+                got: orders.len(),
+            });
+        }
+        for o in orders {
+            let mut seen = vec![false; n];
+            if o.len() != n
+                || !o
+                    .iter()
+                    .all(|&i| i < n && !std::mem::replace(&mut seen[i], true))
+            {
+                return Err(AgentError::Length {
+                    what: "minibatch order (a permutation of the rollout's transitions)".into(),
+                    expected: n,
+                    got: o.len(),
+                });
+            }
+        }
+        self.update_with(rollout, hook, Some(orders))
+    }
+
+    fn update_with(
+        &mut self,
+        rollout: &Rollout,
+        hook: &mut dyn UpdateHook,
+        orders: Option<&[Vec<usize>]>,
+    ) -> Result<UpdateStats> {
         let n = rollout.len();
         if n == 0 || rollout.advantages.len() != n {
             return Err(AgentError::Length {
@@ -343,7 +389,10 @@ impl Ppo {
         let mut early = false;
         'epochs: for epoch in 0..self.cfg.n_epochs {
             epochs += 1;
-            idx.shuffle(&mut self.rng);
+            match orders {
+                Some(o) => idx.clone_from(&o[epoch]),
+                None => idx.shuffle(&mut self.rng),
+            }
             for (index, chunk) in idx.chunks(self.cfg.batch_size).enumerate() {
                 let mb = rollout.minibatch(chunk);
                 let mut lg = self

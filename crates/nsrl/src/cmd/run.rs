@@ -258,8 +258,11 @@ fn apply(
 
 fn print_list(reg: &Registry) {
     super::emit("presets:");
-    for p in reg.presets() {
-        super::emit(format_args!("  {:<28} {}", p.name, p.description));
+    let presets = reg.presets();
+    // The name column fits the longest name (and at least 28 characters).
+    let w = presets.iter().map(|p| p.name.len() + 1).max().unwrap_or(0).max(28);
+    for p in &presets {
+        super::emit(format_args!("  {:<w$} {}", p.name, p.description));
     }
     super::emit(format_args!(
         "methods (options: [method.<table>] in an experiment file, with their defaults):"

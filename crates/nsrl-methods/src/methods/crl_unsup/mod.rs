@@ -25,7 +25,7 @@ use crate::gradient::{
     det_err, Adapter, ChangeContext, ChangeDetector, Evidence, GradientMethodDef, MethodOptions,
 };
 use crate::method::{Declared, RunContext, Thesis};
-use crate::thesis::is_table31;
+use crate::thesis::{table3_row, Table3Row};
 
 /// CRL-Unsup's options (`[method.crl-unsup]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -207,12 +207,15 @@ impl GradientMethodDef for CrlUnsup {
         Ok(Box::new(EwcAdapter::new(o, learner.params().len())?))
     }
     fn thesis(&self, config: &ExperimentConfig, _: &CrlUnsupOptions, label: &str) -> Thesis {
-        if !is_table31(config) || label != "crl-unsup" {
-            return Thesis::default();
-        }
+        // Tables 3.3 and 3.5.
+        let (f1, detected) = match (table3_row(config), label) {
+            (Some(Table3Row::CartPole), "crl-unsup") => (1.0, "{502, 1003}"),
+            (Some(Table3Row::LunarLander), "crl-unsup") => (0.67, "{504, 1017}"),
+            _ => return Thesis::default(),
+        };
         Thesis {
-            f1: Some(1.0),
-            detected: Some("{502, 1003}".into()),
+            f1: Some(f1),
+            detected: Some(detected.into()),
         }
     }
     fn est_run_s(&self) -> f64 {

@@ -39,7 +39,7 @@ use crate::error::Result;
 use crate::gradient::{Adapter, ChangeDetector, GradientMethodDef, MethodOptions};
 use crate::method::{RunContext, Thesis};
 use crate::presets::{base, Preset};
-use crate::thesis::is_table31;
+use crate::thesis::{table3_row, Table3Row};
 pub use adapter::DarlAdapter;
 pub use detector::{DarlDetector, Mode};
 
@@ -166,13 +166,10 @@ impl GradientMethodDef for Darl {
         DarlAdapter::boxed(o.memory_states, o.max_memories, o.norm_constraint, ctx.seed)
     }
     fn thesis(&self, config: &ExperimentConfig, o: &DarlOptions, label: &str) -> Thesis {
-        if !is_table31(config) {
-            return Thesis::default();
-        }
-        let (f1, detected) = match label {
+        let (f1, detected) = match (table3_row(config), label) {
             // Table 3.6 gives DARL's F1 per window S (CartPole); S = 250 is
             // Table 3.3's setting, with Table 3.5's detected points.
-            "darl" => match o.policy_window {
+            (Some(Table3Row::CartPole), "darl") => match o.policy_window {
                 250 => (Some(1.0), Some("{508, 1021}".to_string())),
                 100 => (Some(0.67), None),
                 150 => (Some(0.5), None),
@@ -180,8 +177,15 @@ impl GradientMethodDef for Darl {
                 300 | 350 => (Some(1.0), None),
                 _ => (None, None),
             },
-            "darl-policy-only" => (Some(0.36), None),
-            "darl-episodic-only" => (Some(0.57), None),
+            (Some(Table3Row::CartPole), "darl-policy-only") => (Some(0.36), None),
+            (Some(Table3Row::CartPole), "darl-episodic-only") => (Some(0.57), None),
+            // LunarLander: Tables 3.3 and 3.5 at its window S = 300
+            // (Table 3.7), Table 3.4's ablation.
+            (Some(Table3Row::LunarLander), "darl") if o.policy_window == 300 => {
+                (Some(0.8), Some("{515, 1022}".to_string()))
+            }
+            (Some(Table3Row::LunarLander), "darl-policy-only") => (Some(0.46), None),
+            (Some(Table3Row::LunarLander), "darl-episodic-only") => (Some(0.4), None),
             _ => (None, None),
         };
         Thesis { f1, detected }

@@ -16,7 +16,7 @@ use crate::gradient::{
 };
 use crate::method::{Declared, RunContext, Thesis};
 use crate::methods::restart::RestartAdapter;
-use crate::thesis::is_table31;
+use crate::thesis::{table3_row, Table3Row};
 
 /// ODCP's options (`[method.odcp]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -141,11 +141,14 @@ impl GradientMethodDef for Odcp {
         Ok(Box::new(RestartAdapter::default()))
     }
     fn thesis(&self, config: &ExperimentConfig, _: &OdcpOptions, label: &str) -> Thesis {
-        if !is_table31(config) || label != "odcp" {
-            return Thesis::default();
-        }
+        // Table 3.3.
+        let f1 = match (table3_row(config), label) {
+            (Some(Table3Row::CartPole), "odcp") => 0.67,
+            (Some(Table3Row::LunarLander), "odcp") => 0.5,
+            _ => return Thesis::default(),
+        };
         Thesis {
-            f1: Some(0.67),
+            f1: Some(f1),
             detected: None,
         }
     }
