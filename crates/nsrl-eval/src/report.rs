@@ -15,6 +15,9 @@
 //!   recall, false alarms, delay, cumulative reward and mean return after the
 //!   first change, and the images.
 //!
+//! [`preset_table`] puts several experiments' numbers in one table (a
+//! preset with one experiment per environment: Table 3.3's rows).
+//!
 //! Nothing here reads run folders or scores detections: the runner does that
 //! and hands the numbers over, so the report can be rebuilt from a
 //! `summary.json` alone.
@@ -22,7 +25,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::summary::Summary;
+use crate::summary::{MethodSummary, Summary};
 use plotters::prelude::*;
 
 /// Errors while writing a report.
@@ -350,6 +353,18 @@ fn fmt_num(x: f64, digits: usize) -> String {
     }
 }
 
+/// `m`'s cumulative reward against `ppo`'s, in per cent of `|ppo|` (so a
+/// smaller loss than ppo's is a gain when both are negative); `–` for ppo
+/// itself or without a ppo row.
+fn vs_ppo(m: &MethodSummary, ppo: Option<f64>) -> String {
+    match ppo {
+        Some(p) if p != 0.0 && m.method != "ppo" => {
+            format!("{:+.1} %", 100.0 * (m.cumulative_reward.mean - p) / p.abs())
+        }
+        _ => "–".into(),
+    }
+}
+
 /// The markdown page (also used by the CLI to print the F1 table).
 pub fn markdown(input: &Summary) -> String {
     let mut s = String::new();
@@ -393,12 +408,7 @@ pub fn markdown(input: &Summary) -> String {
         .find(|m| m.method == "ppo")
         .map(|m| m.cumulative_reward.mean);
     for m in &input.methods {
-        let vs = match ppo {
-            Some(p) if p != 0.0 && m.method != "ppo" => {
-                format!("{:+.1} %", 100.0 * (m.cumulative_reward.mean - p) / p)
-            }
-            _ => "–".into(),
-        };
+        let vs = vs_ppo(m, ppo);
         let _ = writeln!(
             s,
             "| {} | {} ± {} | {} | {} | {} | {} |",
@@ -450,10 +460,52 @@ pub fn f1_table(input: &Summary) -> String {
     s
 }
 
+/// One table over the experiments of a preset (e.g. Table 3.3's rows:
+/// one experiment per environment): per experiment and method, F1 beside
+/// the thesis's, false alarms, and reward against the experiment's own
+/// `ppo`. A thesis cell is `–` where the experiment's setting is not the
+/// thesis's (a cut budget, a custom schedule), so its F1 is not comparable.
+pub fn preset_table(title: &str, parts: &[Summary]) -> String {
+    let mut s = format!("# {title}\n\n");
+    s.push_str(
+        "| experiment | env | episodes | method | F1 (ours, mean) | F1 thesis | false alarms / run | cumulative reward vs ppo | mean return after the first change |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in parts {
+        let ppo = p
+            .methods
+            .iter()
+            .find(|m| m.method == "ppo")
+            .map(|m| m.cumulative_reward.mean);
+        for m in &p.methods {
+            let vs = vs_ppo(m, ppo);
+            let name = if m.oracle {
+                format!("{} (oracle)", m.method)
+            } else {
+                m.method.clone()
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                p.name,
+                p.env,
+                p.episodes,
+                name,
+                fmt_num(m.f1.mean, 2),
+                m.thesis_f1.map_or("–".into(), |x| fmt_num(x, 2)),
+                fmt_num(m.false_alarms, 1),
+                vs,
+                fmt_num(m.mean_return_after_first_change, 1)
+            );
+        }
+    }
+    s.push_str("\nEach experiment's own report (its folder's `report.md`) has the per-seed numbers, the detected points and the curves.\n");
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::summary::{F1Summary, MethodSummary};
+    use crate::summary::F1Summary;
 
     #[test]
     fn smoothing_is_a_trailing_mean() {
@@ -525,5 +577,29 @@ mod tests {
         let mut i = sample();
         i.methods.clear();
         assert!(write_report(Path::new("/nonexistent"), &i).is_err());
+    }
+
+    #[test]
+    fn preset_table_has_a_row_per_experiment_and_method() {
+        let a = sample();
+        let mut b = sample();
+        b.name = "test-2".into();
+        b.env = "lunarlander-ns".into();
+        b.methods[0].thesis_f1 = None;
+        b.methods[0].cumulative_reward = crate::reward::mean_ci(&[-30.0, -20.0, -10.0], 0.95);
+        b.methods[1].cumulative_reward = crate::reward::mean_ci(&[-40.0, -40.0, -40.0], 0.95);
+        let t = preset_table("Table 3.3", &[a, b]);
+        assert!(t.starts_with("# Table 3.3\n"), "{t}");
+        // darl and ppo have the same rewards in `sample()`: +0.0 %.
+        assert!(
+            t.contains("| test | cartpole-ns | 300 | darl | 0.83 | 1.00 | 0.3 | +0.0 % | 40.0 |"),
+            "{t}"
+        );
+        // -20 against ppo's -40: half the loss, +50 % (relative to |ppo|).
+        assert!(
+            t.contains("| test-2 | lunarlander-ns | 300 | darl | 0.83 | – | 0.3 | +50.0 % |"),
+            "{t}"
+        );
+        assert_eq!(t.matches("| ppo |").count(), 2, "{t}");
     }
 }

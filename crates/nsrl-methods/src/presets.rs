@@ -15,6 +15,8 @@
 //! | `chapter3-lunarlander-quick` | the same methods at a budget that runs here in minutes: 600 episodes (only the change at 500 is reached and scored), 3 seeds |
 //! | `chapter3-lunarlander-ablation` | Table 3.4, Fig. 3.7/3.10 on lunarlander-ns: ppo, darl, darl-policy-only, darl-episodic-only, darl-oracle, restart-oracle, gem, pcgrad, cagrad; 10 seeds |
 //! | `chapter3-lunarlander-window` | Table 3.6/3.7 on lunarlander-ns: darl with S = 150, 200, …, 400 (the thesis's S = 300 in the middle); 10 seeds |
+//! | `chapter3-table3.3` | Table 3.3's CartPole and LunarLander rows (the experiments of `chapter3-cartpole` and `chapter3-lunarlander`, 10 seeds each) and one table over both, `runs/chapter3-table3.3.md`; the MiniGrid and ViZDoom rows are not built yet |
+//! | `chapter3-table3.3-quick` | the same at 3 seeds, LunarLander at 600 episodes (its thesis F1, over two changes, is then not comparable and shows as `–`) |
 //!
 //! **LunarLander's PPO** ([`lunarlander_ppo`]). Table 3.2's PPO (the
 //! `thesis` preset: one env, a rollout of 128 steps, minibatches of 32,
@@ -154,13 +156,7 @@ pub fn shared() -> Vec<Preset> {
             name: "chapter3-lunarlander-quick",
             description:
                 "chapter3-lunarlander in minutes: 600 episodes (the change at 500 only), 3 seeds",
-            experiments: vec![{
-                let mut c = lunarlander("chapter3-lunarlander-quick", &main);
-                c.episodes = 600;
-                c.budget_cut = true;
-                c.seeds = 3;
-                c
-            }],
+            experiments: vec![lunarlander_quick("chapter3-lunarlander-quick", &main)],
         },
         Preset {
             name: "chapter3-lunarlander-ablation",
@@ -180,7 +176,43 @@ pub fn shared() -> Vec<Preset> {
                 })
                 .collect(),
         },
+        Preset {
+            name: "chapter3-table3.3",
+            description:
+                "Table 3.3's CartPole and LunarLander rows in one table (runs/chapter3-table3.3.md), 10 seeds each",
+            experiments: vec![
+                {
+                    let mut c = base("chapter3-table3.3-cartpole", "cartpole-ns", &main);
+                    c.seeds = 10;
+                    c
+                },
+                lunarlander("chapter3-table3.3-lunarlander", &main),
+            ],
+        },
+        Preset {
+            name: "chapter3-table3.3-quick",
+            description:
+                "chapter3-table3.3 in minutes: cartpole-ns (1500 episodes) and lunarlander-ns (600), 3 seeds each",
+            experiments: vec![
+                {
+                    let mut c = base("chapter3-table3.3-quick-cartpole", "cartpole-ns", &main);
+                    c.seeds = 3;
+                    c
+                },
+                lunarlander_quick("chapter3-table3.3-quick-lunarlander", &main),
+            ],
+        },
     ]
+}
+
+/// A LunarLander experiment at a budget that runs here in minutes: 600
+/// episodes (only the change at 500 is reached and scored), 3 seeds.
+fn lunarlander_quick(name: &str, methods: &[&str]) -> ExperimentConfig {
+    let mut c = lunarlander(name, methods);
+    c.episodes = 600;
+    c.budget_cut = true;
+    c.seeds = 3;
+    c
 }
 
 #[cfg(test)]
@@ -192,7 +224,7 @@ mod tests {
     fn every_preset_checks_round_trips_and_unknown_lists_known() {
         let reg = Registry::builtin();
         let all = reg.presets();
-        assert_eq!(all.len(), 13);
+        assert_eq!(all.len(), 15);
         for p in &all {
             assert!(!p.experiments.is_empty());
             for e in &p.experiments {

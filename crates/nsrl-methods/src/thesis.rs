@@ -15,23 +15,26 @@ pub enum Table3Row {
 }
 
 /// Whether `config` is the CartPole stream of Table 3.1 (two changes, at
-/// episodes 500 and 1000, no noise, no custom schedule): the setting of
-/// Tables 3.3–3.7.
+/// episodes 500 and 1000 of 1500, no noise, no custom schedule): the
+/// setting of Tables 3.3–3.7.
 pub fn is_table31(config: &ExperimentConfig) -> bool {
     table3_row(config) == Some(Table3Row::CartPole)
 }
 
 /// The row of Tables 3.3–3.5 that `config` reproduces, if any: the
-/// environment's own schedule, no noise, and for LunarLander the full
-/// budget of 1500 episodes (a shorter run sees only the first change, and
-/// the thesis's F1 over two changes is not comparable).
+/// environment's own schedule, no noise, and the thesis's full budget of
+/// 1500 episodes (a shorter run misses a change at 500 or 1000, and the
+/// thesis's F1 over two changes is not comparable).
 pub fn table3_row(config: &ExperimentConfig) -> Option<Table3Row> {
-    if config.env_overrides.schedule.is_some() || config.velocity_noise != 0.0 {
+    if config.env_overrides.schedule.is_some()
+        || config.velocity_noise != 0.0
+        || config.episodes < 1500
+    {
         return None;
     }
     match config.env.as_str() {
         "cartpole-ns" | "cartpole-ns-3" => Some(Table3Row::CartPole),
-        "lunarlander-ns" if config.episodes >= 1500 => Some(Table3Row::LunarLander),
+        "lunarlander-ns" => Some(Table3Row::LunarLander),
         _ => None,
     }
 }
@@ -52,6 +55,7 @@ mod tests {
             Some(Table3Row::LunarLander)
         );
         assert_eq!(table3_row(&c("lunarlander-ns", 600)), None);
+        assert_eq!(table3_row(&c("cartpole-ns", 1000)), None);
         assert_eq!(table3_row(&c("cartpole-ns-5", 1500)), None);
         let mut noisy = c("cartpole-ns", 1500);
         noisy.velocity_noise = 0.01;

@@ -260,7 +260,12 @@ fn print_list(reg: &Registry) {
     super::emit("presets:");
     let presets = reg.presets();
     // The name column fits the longest name (and at least 28 characters).
-    let w = presets.iter().map(|p| p.name.len() + 1).max().unwrap_or(0).max(28);
+    let w = presets
+        .iter()
+        .map(|p| p.name.len() + 1)
+        .max()
+        .unwrap_or(0)
+        .max(28);
     for p in &presets {
         super::emit(format_args!("  {:<w$} {}", p.name, p.description));
     }
@@ -337,6 +342,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         (None, None) => (reg.preset("chapter3-cartpole")?.experiments, true, true),
     };
     let many = experiments.len() > 1;
+    let mut parts = Vec::new();
     for mut cfg in experiments {
         if default_run && a.seeds.is_none() {
             cfg.seeds = DEFAULT_SEEDS;
@@ -374,6 +380,16 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         let s = experiment::run_experiment(&reg, &cfg, &out, jobs, &bars)?;
         finish(&s, &out);
         eprintln!("{}: {:.0} s", cfg.name, s.wall_s);
+        parts.push(s);
+    }
+    if let (true, Some(preset), false) = (many, &a.preset, parts.is_empty()) {
+        // The preset's experiments side by side (e.g. Table 3.3's rows),
+        // beside their folders.
+        let root = a.out.clone().unwrap_or_else(|| PathBuf::from("runs"));
+        let path = root.join(format!("{preset}.md"));
+        let text = nsrl_eval::report::preset_table(preset, &parts);
+        nsrl_methods::run::folder::write_atomic(&path, text.as_bytes())?;
+        super::emit(format_args!("\n{preset}: {}", path.display()));
     }
     Ok(())
 }
