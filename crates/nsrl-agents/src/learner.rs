@@ -1,12 +1,13 @@
-//! The interface of a policy-gradient learner (PPO now; TRPO and BGPG
-//! next) as the generic gradient-method driver sees it: collect a rollout,
-//! update on it through an [`UpdateHook`], read, copy, restore or restart the
-//! flat parameters, and evaluate the learner's loss elsewhere
+//! The interface of a policy-gradient learner (PPO and TRPO; BGPG next) as
+//! the generic gradient-method driver sees it: collect a rollout, update on
+//! it through an [`UpdateHook`], read, copy, restore or restart the flat
+//! parameters, and evaluate the learner's loss elsewhere
 //! ([`MinibatchLoss`]). Also what every such learner reports per update
 //! ([`UpdateStats`]) and how it is told the run's length ([`LrHorizon`]).
 //!
 //! This module imports no learner; each learner implements [`Learner`] in
-//! its own module ([`crate::ppo::Ppo`]'s is in `ppo/mod.rs`).
+//! its own module ([`crate::ppo::Ppo`]'s is in `ppo/mod.rs`,
+//! [`crate::trpo::Trpo`]'s in `trpo/mod.rs`).
 //!
 //! ```no_run
 //! use nsrl_agents::learner::Learner;
@@ -33,7 +34,7 @@ use crate::layout::{policy_change, LayerDelta, ParamLayout};
 use crate::loss::MinibatchLoss;
 use crate::rollout::Rollout;
 
-/// A policy-gradient learner (PPO now; TRPO and BGPG next) as the generic
+/// A policy-gradient learner (PPO and TRPO; BGPG next) as the generic
 /// gradient-method driver sees it.
 pub trait Learner: Send {
     /// Collects one rollout from `envs` (advantages computed).

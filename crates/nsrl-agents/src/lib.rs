@@ -5,6 +5,8 @@
 //!
 //! * [`ppo`]: PPO with SB3/CleanRL/thesis presets and the stepwise API
 //!   (`collect` → `update(hook)`) that the thesis's methods build on;
+//! * [`trpo`]: TRPO as sb3-contrib (natural-gradient step: analytic
+//!   Fisher-vector products, conjugate gradient, KL line search);
 //! * [`learner`]: the [`Learner`] trait the generic gradient-method driver
 //!   runs (PPO implements it), with [`UpdateStats`] and the LR horizon;
 //! * [`loss`]: [`MinibatchLoss`], a learner's loss evaluated at any
@@ -37,6 +39,7 @@ pub mod loss;
 pub mod policy;
 pub mod ppo;
 pub mod rollout;
+pub mod trpo;
 
 pub use error::{AgentError, Result};
 pub use hook::{NoHook, UpdateHook};

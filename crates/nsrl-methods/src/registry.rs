@@ -11,7 +11,9 @@ use crate::error::{ExperimentError, Result};
 use crate::gradient::Gradient;
 use crate::method::{MethodDef, OracleMode};
 use crate::methods::darl::Mode;
-use crate::methods::{cagrad, crl_unsup, darl, darl_plus, gem, odcp, pc, pcgrad, ppo, restart};
+use crate::methods::{
+    cagrad, crl_unsup, darl, darl_plus, gem, odcp, pc, pcgrad, ppo, restart, trpo,
+};
 use crate::presets::{self, Preset};
 
 /// A list of methods.
@@ -67,6 +69,7 @@ impl Registry {
             .with(Gradient(odcp::Odcp))
             .with(Gradient(restart::Restart))
             .with(Gradient(pc::Pc))
+            .with(Gradient(trpo::Trpo))
     }
 
     /// This registry with one more method (replacing one of the same name).

@@ -416,6 +416,34 @@ pub trait GradientMethodDef: Send + Sync {
         let _ = (o, ctx);
         Ok(Box::new(NoDetector))
     }
+    /// Its learner for one run. Default: PPO with the experiment's `[ppo]`
+    /// section, its learning rate annealed over the run's episodes (a
+    /// method on another learner, `trpo`, overrides this and
+    /// [`GradientMethodDef::num_envs`]).
+    fn learner(&self, o: &Self::Options, ctx: &RunContext<'_>) -> Result<Box<dyn Learner>> {
+        let _ = o;
+        let mut ppo = Ppo::new(
+            ctx.config.ppo.resolve()?,
+            ctx.obs_space,
+            ctx.act_space,
+            ctx.seed,
+        )
+        .map_err(learner_err)?;
+        ppo.set_lr_horizon(LrHorizon::Episodes(ctx.config.episodes));
+        Ok(Box::new(ppo))
+    }
+    /// Whether its learner is configured by the experiment's `[ppo]`
+    /// section (default: yes; `trpo` takes its own options instead, so its
+    /// resolved configuration records no `ppo` table).
+    fn uses_ppo_section(&self) -> bool {
+        true
+    }
+    /// How many envs its learner steps at once. Default: the `[ppo]`
+    /// section's `n_envs`.
+    fn num_envs(&self, o: &Self::Options, config: &ExperimentConfig) -> Result<usize> {
+        let _ = o;
+        Ok(config.ppo.resolve()?.n_envs)
+    }
     /// Its adapter for one run, for `learner`.
     fn adapter(
         &self,
@@ -444,8 +472,10 @@ pub trait GradientMethodDef: Send + Sync {
 }
 
 /// Makes a [`GradientMethodDef`] a [`MethodDef`]: options parsed and
-/// checked from the method's table, the learner built from the experiment's
-/// `[ppo]` section, the oracle substituted for the detector in oracle mode.
+/// checked from the method's table, the learner built by
+/// [`GradientMethodDef::learner`] (PPO from the experiment's `[ppo]` section
+/// unless the method says otherwise), the oracle substituted for the
+/// detector in oracle mode.
 pub struct Gradient<T>(pub T);
 
 impl<T: GradientMethodDef> Gradient<T> {
@@ -477,26 +507,21 @@ impl<T: GradientMethodDef> MethodDef for Gradient<T> {
         let o = self.options(options)?;
         let mut t = toml::Table::new();
         let v = |e: toml::ser::Error| ExperimentError::Invalid(e.to_string());
-        t.insert(
-            "ppo".into(),
-            toml::Value::try_from(config.ppo.resolve()?).map_err(v)?,
-        );
+        if self.0.uses_ppo_section() {
+            t.insert(
+                "ppo".into(),
+                toml::Value::try_from(config.ppo.resolve()?).map_err(v)?,
+            );
+        }
         t.insert("options".into(), toml::Value::try_from(&o).map_err(v)?);
         Ok(toml::Value::Table(t))
     }
-    fn num_envs(&self, config: &ExperimentConfig, _options: &toml::Table) -> Result<usize> {
-        Ok(config.ppo.resolve()?.n_envs)
+    fn num_envs(&self, config: &ExperimentConfig, options: &toml::Table) -> Result<usize> {
+        self.0.num_envs(&self.options(options)?, config)
     }
     fn build(&self, ctx: &RunContext<'_>) -> Result<Box<dyn Method>> {
         let o = self.options(ctx.options)?;
-        let mut ppo = Ppo::new(
-            ctx.config.ppo.resolve()?,
-            ctx.obs_space,
-            ctx.act_space,
-            ctx.seed,
-        )
-        .map_err(learner_err)?;
-        ppo.set_lr_horizon(LrHorizon::Episodes(ctx.config.episodes));
+        let learner = self.0.learner(&o, ctx)?;
         let detector: Box<dyn ChangeDetector> = if ctx.oracle {
             let schedule = schedule_of(&ctx.config.env, &ctx.config.env_overrides)
                 .ok()
@@ -508,9 +533,9 @@ impl<T: GradientMethodDef> MethodDef for Gradient<T> {
         } else {
             self.0.detector(&o, ctx)?
         };
-        let adapter = self.0.adapter(&o, ctx, &ppo)?;
+        let adapter = self.0.adapter(&o, ctx, &*learner)?;
         Ok(Box::new(GradientMethod::new(
-            Box::new(ppo),
+            learner,
             detector,
             adapter,
             ctx.config.episodes,

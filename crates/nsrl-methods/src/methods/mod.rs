@@ -13,6 +13,7 @@
 //! | [`odcp`] | Dirichlet likelihood-ratio test | restart |
 //! | [`restart`] (`restart-oracle`) | true change points | restart |
 //! | [`pc`] | none (continual learning) | Policy Consolidation: a cascade of hidden policies tied by KL |
+//! | [`trpo`] | none | none (the TRPO learner, `[method.trpo]`; Chapter 4's baseline) |
 //!
 //! Any method with a detector also runs in **oracle mode** with the suffix
 //! `-oracle` (`darl-oracle`, `crl-unsup-oracle`, ...): the detector is
@@ -30,3 +31,4 @@ pub mod pc;
 pub mod pcgrad;
 pub mod ppo;
 pub mod restart;
+pub mod trpo;
