@@ -18,6 +18,8 @@
 //!   tensors; per-layer norms and DARL's `d_c`;
 //! * [`policy`]: MLP actor (categorical / diagonal Gaussian) and critic;
 //! * [`rollout`]: rollout buffer and GAE(λ);
+//! * [`sac`]: Soft Actor-Critic (SB3's defaults; discrete actions after
+//!   Christodoulou 2019) with its replay buffer and hand-written gradients;
 //! * [`fused`]: the hand-written PPO gradient of an MLP (the fast engine);
 //! * [`adam`], [`init`], [`fast_tanh`]: optimizer, orthogonal
 //!   initialisation, a fast `tanh` op;
@@ -39,6 +41,7 @@ pub mod loss;
 pub mod policy;
 pub mod ppo;
 pub mod rollout;
+pub mod sac;
 pub mod trpo;
 
 pub use error::{AgentError, Result};

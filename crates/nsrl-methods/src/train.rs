@@ -13,7 +13,8 @@
 //! * `tb/` — the same rows as TensorBoard scalars
 //!   ([`crate::run::folder::RunLogs`]);
 //! * `checkpoint/state.safetensors` — the learner
-//!   ([`nsrl_agents::checkpoint`]) plus the run's action log, written every
+//!   ([`nsrl_agents::checkpoint`], or [`Sac::save`] for `sac`: its replay
+//!   buffer included) plus the run's action log, written every
 //!   `checkpoint_every` updates and at the end;
 //! * `run.json` — written atomically when the run ends, with
 //!   `mean_return_last_20` and the last update's statistics in `extra`.
@@ -29,6 +30,12 @@
 //! and continues. A resumed run writes the same logs as an uninterrupted
 //! one (the event file differs only in its wall times).
 //!
+//! **SAC** (`algo = "sac"`, hyperparameters in the `[sac]` table, SB3's
+//! defaults where absent; the `preset` and `[ppo]` keys are then unused).
+//! An off-policy learner has no rollouts: one "update" of the run folder is
+//! [`SAC_UPDATE_STEPS`] vector-env steps (each with its gradient steps), and
+//! its `updates.csv` row holds [`SAC_METRICS`] of the last gradient step.
+//!
 //! [`Env`]: nsrl_envs::Env
 
 use std::collections::VecDeque;
@@ -37,6 +44,7 @@ use std::time::Instant;
 
 use nsrl_agents::hook::NoHook;
 use nsrl_agents::ppo::{LrHorizon, Ppo, PpoConfig, UpdateStats, PRESETS};
+use nsrl_agents::sac::{Sac, SacConfig};
 use nsrl_agents::AgentError;
 use nsrl_envs::{SyncVectorEnv, VectorEnv};
 use serde::{Deserialize, Serialize};
@@ -51,7 +59,21 @@ pub const MAX_STEPS: u64 = 10_000_000_000;
 pub const MAX_EPISODES: u64 = 100_000_000;
 
 /// The learners `nsrl train --algo` accepts.
-pub const ALGOS: [&str; 1] = ["ppo"];
+pub const ALGOS: [&str; 2] = ["ppo", "sac"];
+
+/// Vector-env steps per logged "update" of a SAC run.
+pub const SAC_UPDATE_STEPS: u64 = 1000;
+
+/// The per-update metrics of a SAC run (`updates.csv` columns): the last
+/// gradient step's [`nsrl_agents::sac::TrainStats`] (NaN before learning
+/// starts, and for the temperature loss when α is fixed).
+pub const SAC_METRICS: [&str; 5] = [
+    "losses/critic_loss",
+    "losses/actor_loss",
+    "losses/ent_coef_loss",
+    "losses/entropy",
+    "charts/ent_coef",
+];
 
 /// The resolved configuration of a run (`config.toml` in the run folder).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -59,7 +81,7 @@ pub const ALGOS: [&str; 1] = ["ppo"];
 pub struct TrainSpec {
     /// Environment id (see `nsrl env list`).
     pub env: String,
-    /// Learner (`ppo`).
+    /// Learner (`ppo` or `sac`).
     pub algo: String,
     /// The preset the hyperparameters started from (`sb3`, `cleanrl`, `thesis`).
     pub preset: String,
@@ -74,6 +96,10 @@ pub struct TrainSpec {
     pub checkpoint_every: u64,
     /// PPO hyperparameters.
     pub ppo: PpoConfig,
+    /// SAC hyperparameters (`algo = "sac"`; a resolved SAC spec always has
+    /// them, SB3's defaults for the fields a file leaves out).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sac: Option<SacConfig>,
 }
 
 impl TrainSpec {
@@ -88,6 +114,7 @@ impl TrainSpec {
             episodes: 0,
             checkpoint_every: 10,
             ppo: PpoConfig::preset(preset)?,
+            sac: None,
         })
     }
 
@@ -134,6 +161,9 @@ impl TrainSpec {
                     AgentError::ConfigFile(format!("{field}{}", e.message()))
                 })?;
         edit(&mut spec);
+        if spec.algo == "sac" && spec.sac.is_none() {
+            spec.sac = Some(SacConfig::sb3());
+        }
         spec.check()?;
         Ok(spec)
     }
@@ -174,7 +204,24 @@ impl TrainSpec {
             )
             .into());
         }
+        if self.algo == "sac" {
+            return Ok(self.sac_config().check()?);
+        }
         Ok(self.ppo.check()?)
+    }
+
+    /// The SAC hyperparameters of the spec (SB3's defaults when absent).
+    pub fn sac_config(&self) -> SacConfig {
+        self.sac.clone().unwrap_or_default()
+    }
+
+    /// Parallel envs of the run's learner.
+    fn n_envs(&self) -> usize {
+        if self.algo == "sac" {
+            self.sac_config().n_envs
+        } else {
+            self.ppo.n_envs
+        }
     }
 
     /// The spec as TOML text (what `config.toml` holds).
@@ -194,11 +241,36 @@ fn merge(dst: &mut toml::Table, src: toml::Table) {
     }
 }
 
+/// The learner of a run.
+enum Agent {
+    Ppo(Box<Ppo>),
+    Sac(Box<Sac>),
+}
+
+impl Agent {
+    fn env_steps(&self) -> u64 {
+        match self {
+            Agent::Ppo(p) => p.env_steps(),
+            Agent::Sac(s) => s.env_steps(),
+        }
+    }
+
+    fn episodes(&self) -> u64 {
+        match self {
+            Agent::Ppo(p) => p.episodes(),
+            Agent::Sac(s) => s.episodes(),
+        }
+    }
+}
+
 /// A training run bound to its folder.
 pub struct Trainer {
     spec: TrainSpec,
     dir: PathBuf,
-    ppo: Ppo,
+    agent: Agent,
+    /// Logged updates (PPO: its own count; SAC: chunks of
+    /// [`SAC_UPDATE_STEPS`] steps).
+    updates: u64,
     envs: Box<dyn VectorEnv>,
     actions: Vec<f32>,
     logs: RunLogs,
@@ -206,6 +278,7 @@ pub struct Trainer {
     wall_before: f64,
     started: Instant,
     last: Option<UpdateStats>,
+    last_sac: Option<nsrl_agents::sac::TrainStats>,
     _lock: FolderLock,
 }
 
@@ -216,7 +289,7 @@ impl Trainer {
         spec.check()?;
         // The learner and its environments first: a bad env id must not
         // leave a folder behind.
-        let built = build(&spec)?;
+        let built = build_agent(&spec)?;
         let lock = FolderLock::acquire(dir)?;
         if dir.join("config.toml").exists() {
             return Err(AgentError::config(
@@ -239,14 +312,15 @@ impl Trainer {
         spec: TrainSpec,
         dir: &Path,
         lock: FolderLock,
-        (ppo, envs): (Ppo, Box<dyn VectorEnv>),
+        (agent, envs): (Agent, Box<dyn VectorEnv>),
     ) -> Result<Self> {
         std::fs::create_dir_all(dir.join("checkpoint")).map_err(|e| ExperimentError::io(dir, e))?;
-        let logs = RunLogs::open(dir, &metric_names())?;
+        let logs = RunLogs::open(dir, &metric_names(&spec))?;
         Ok(Trainer {
             spec,
             dir: dir.to_path_buf(),
-            ppo,
+            agent,
+            updates: 0,
             envs,
             actions: Vec::new(),
             logs,
@@ -254,6 +328,7 @@ impl Trainer {
             wall_before: 0.0,
             started: Instant::now(),
             last: None,
+            last_sac: None,
             _lock: lock,
         })
     }
@@ -275,28 +350,44 @@ impl Trainer {
         let lock = FolderLock::acquire(dir)?;
         let ck = dir.join("checkpoint").join("state.safetensors");
         if !ck.exists() {
-            let built = build(&spec)?;
+            let built = build_agent(&spec)?;
             return Self::from_seed(spec, dir, lock, built);
         }
-        let (ppo, extra, tensors) = Ppo::load(&ck)?;
-        if ppo.config() != &spec.ppo {
-            return Err(AgentError::Checkpoint(
-                "the checkpoint's config differs from config.toml".into(),
-            )
-            .into());
-        }
+        let (agent, extra, tensors) = if spec.algo == "sac" {
+            let (sac, extra, tensors) = Sac::load(&ck)?;
+            if sac.config() != &spec.sac_config() {
+                return Err(AgentError::Checkpoint(
+                    "the checkpoint's config differs from config.toml".into(),
+                )
+                .into());
+            }
+            (Agent::Sac(Box::new(sac)), extra, tensors)
+        } else {
+            let (ppo, extra, tensors) = Ppo::load(&ck)?;
+            if ppo.config() != &spec.ppo {
+                return Err(AgentError::Checkpoint(
+                    "the checkpoint's config differs from config.toml".into(),
+                )
+                .into());
+            }
+            (Agent::Ppo(Box::new(ppo)), extra, tensors)
+        };
+        let updates = match &agent {
+            Agent::Ppo(p) => p.updates(),
+            Agent::Sac(_) => extra.get("updates").and_then(|v| v.as_u64()).unwrap_or(0),
+        };
         let wall_before = extra.get("wall_s").and_then(|v| v.as_f64()).unwrap_or(0.0);
         let actions = tensors
             .into_iter()
             .find(|(n, _, _)| n == "actions")
             .map(|(_, _, v)| v)
             .unwrap_or_default();
-        let (_, mut envs) = build(&spec)?;
-        replay(&ppo, envs.as_mut(), &actions)?;
+        let (_, mut envs) = build_agent(&spec)?;
+        replay(&agent, envs.as_mut(), &actions)?;
         // Keep the rows the checkpoint covers: its episodes and updates.
         let keep = [
-            ("episodes.csv", ppo.episodes() as usize),
-            ("updates.csv", ppo.updates() as usize),
+            ("episodes.csv", agent.episodes() as usize),
+            ("updates.csv", updates as usize),
         ];
         let mut recent = VecDeque::new();
         for (name, n) in keep {
@@ -328,12 +419,13 @@ impl Trainer {
             write_atomic(&path, kept.as_bytes())?;
         }
         // The kept rows are past: new rows are appended after them.
-        let mut logs = RunLogs::open(dir, &metric_names())?;
+        let mut logs = RunLogs::open(dir, &metric_names(&spec))?;
         logs.skip_kept();
         Ok(Trainer {
             spec,
             dir: dir.to_path_buf(),
-            ppo,
+            agent,
+            updates,
             envs,
             actions,
             logs,
@@ -341,6 +433,7 @@ impl Trainer {
             wall_before,
             started: Instant::now(),
             last: None,
+            last_sac: None,
             _lock: lock,
         })
     }
@@ -350,9 +443,36 @@ impl Trainer {
         &self.spec
     }
 
-    /// The learner.
-    pub fn ppo(&self) -> &Ppo {
-        &self.ppo
+    /// The learner of a PPO run (`None` on a SAC run: [`Trainer::sac`];
+    /// [`Trainer::env_steps`] and the other counters work for both).
+    pub fn ppo(&self) -> Option<&Ppo> {
+        match &self.agent {
+            Agent::Ppo(p) => Some(p),
+            Agent::Sac(_) => None,
+        }
+    }
+
+    /// The learner of a SAC run.
+    pub fn sac(&self) -> Option<&Sac> {
+        match &self.agent {
+            Agent::Sac(s) => Some(s),
+            Agent::Ppo(_) => None,
+        }
+    }
+
+    /// Env steps taken (all envs together).
+    pub fn env_steps(&self) -> u64 {
+        self.agent.env_steps()
+    }
+
+    /// Episodes finished.
+    pub fn episodes(&self) -> u64 {
+        self.agent.episodes()
+    }
+
+    /// Updates logged (`updates.csv` rows).
+    pub fn updates(&self) -> u64 {
+        self.updates
     }
 
     /// The run folder.
@@ -363,18 +483,18 @@ impl Trainer {
     /// Whether the budget is spent.
     pub fn done(&self) -> bool {
         if self.spec.steps > 0 {
-            self.ppo.env_steps() >= self.spec.steps
+            self.agent.env_steps() >= self.spec.steps
         } else {
-            self.ppo.episodes() >= self.spec.episodes
+            self.agent.episodes() >= self.spec.episodes
         }
     }
 
     /// Fraction of the budget spent, in [0, 1].
     pub fn progress(&self) -> f64 {
         let f = if self.spec.steps > 0 {
-            self.ppo.env_steps() as f64 / self.spec.steps as f64
+            self.agent.env_steps() as f64 / self.spec.steps as f64
         } else {
-            self.ppo.episodes() as f64 / self.spec.episodes as f64
+            self.agent.episodes() as f64 / self.spec.episodes as f64
         };
         f.min(1.0)
     }
@@ -394,13 +514,21 @@ impl Trainer {
     }
 
     /// One update: collect, update, log the finished episodes and the
-    /// update, and checkpoint every `checkpoint_every` updates.
-    pub fn step(&mut self) -> Result<&UpdateStats> {
-        let rollout = self.ppo.collect(self.envs.as_mut())?;
+    /// update, and checkpoint every `checkpoint_every` updates (SAC: see the
+    /// module docs for what one update is).
+    pub fn step(&mut self) -> Result<()> {
+        if let Agent::Sac(_) = self.agent {
+            return self.sac_step();
+        }
+        let Agent::Ppo(ppo) = &mut self.agent else {
+            unreachable!("a PPO run")
+        };
+        let rollout = ppo.collect(self.envs.as_mut())?;
         self.actions.extend_from_slice(&rollout.actions);
-        let stats = self.ppo.update(&rollout, &mut NoHook)?;
-        let update = self.ppo.updates();
-        let first = self.ppo.episodes() - rollout.episodes.len() as u64;
+        let stats = ppo.update(&rollout, &mut NoHook)?;
+        let update = ppo.updates();
+        self.updates = update;
+        let first = ppo.episodes() - rollout.episodes.len() as u64;
         for (k, ep) in rollout.episodes.iter().enumerate() {
             let row = EpisodeRow {
                 episode: first + k as u64,
@@ -413,35 +541,90 @@ impl Trainer {
             self.logs.episode(&row)?;
             push_recent(&mut self.recent, ep.ret);
         }
-        self.logs.update(
-            update,
-            self.ppo.env_steps(),
-            self.ppo.episodes(),
-            &metric_values(&stats),
-        )?;
+        let (steps, episodes) = (ppo.env_steps(), ppo.episodes());
+        self.logs
+            .update(update, steps, episodes, &metric_values(&stats))?;
         self.logs.flush()?;
         self.last = Some(stats);
         if update.is_multiple_of(self.spec.checkpoint_every) {
             self.checkpoint()?;
         }
-        Ok(self.last.as_ref().expect("set above"))
+        Ok(())
+    }
+
+    /// One SAC "update": [`SAC_UPDATE_STEPS`] vector-env steps (fewer when
+    /// the budget ends first), their episodes and one `updates.csv` row.
+    fn sac_step(&mut self) -> Result<()> {
+        let Agent::Sac(sac) = &mut self.agent else {
+            unreachable!("a SAC run")
+        };
+        let update = self.updates + 1;
+        for _ in 0..SAC_UPDATE_STEPS {
+            let budget_spent = if self.spec.steps > 0 {
+                sac.env_steps() >= self.spec.steps
+            } else {
+                sac.episodes() >= self.spec.episodes
+            };
+            if budget_spent {
+                break;
+            }
+            let st = sac.step(self.envs.as_mut())?;
+            self.actions.extend(st.actions.iter().flatten());
+            if st.train.is_some() {
+                self.last_sac = st.train;
+            }
+            let first = sac.episodes() - st.episodes.len() as u64;
+            for (k, ep) in st.episodes.iter().enumerate() {
+                let row = EpisodeRow {
+                    episode: first + k as u64,
+                    env_step: sac.env_steps(),
+                    update,
+                    stage: ep.stage,
+                    ret: ep.ret,
+                    length: ep.length,
+                };
+                self.logs.episode(&row)?;
+                push_recent(&mut self.recent, ep.ret);
+            }
+        }
+        let l = self.last_sac;
+        let metrics = [
+            l.map_or(f64::NAN, |l| l.critic_loss),
+            l.map_or(f64::NAN, |l| l.actor_loss),
+            l.and_then(|l| l.ent_coef_loss).unwrap_or(f64::NAN),
+            l.map_or(f64::NAN, |l| l.entropy),
+            l.map_or(f64::NAN, |l| l.ent_coef),
+        ];
+        let (steps, episodes) = (sac.env_steps(), sac.episodes());
+        self.logs.update(update, steps, episodes, &metrics)?;
+        self.logs.flush()?;
+        self.updates = update;
+        if update.is_multiple_of(self.spec.checkpoint_every) {
+            self.checkpoint()?;
+        }
+        Ok(())
     }
 
     /// Writes the checkpoint now.
     pub fn checkpoint(&mut self) -> Result<()> {
         self.logs.flush()?;
-        let width = self.spec.ppo.n_envs * self.ppo.net().action_kind().stored_dim();
-        let extra = serde_json::json!({ "wall_s": self.wall_s() });
+        let path = self.dir.join("checkpoint").join("state.safetensors");
+        let extra = serde_json::json!({ "wall_s": self.wall_s(), "updates": self.updates });
+        let width = self.spec.n_envs()
+            * match &self.agent {
+                Agent::Ppo(p) => p.net().action_kind().stored_dim(),
+                Agent::Sac(s) => s.stored_action_dim(),
+            };
         let t = (
             "actions".to_string(),
             vec![self.actions.len() / width, width],
             self.actions.clone(),
         );
-        Ok(self.ppo.save(
-            &self.dir.join("checkpoint").join("state.safetensors"),
-            &extra,
-            &[t],
-        )?)
+        match &self.agent {
+            Agent::Ppo(p) => p.save(&path, &extra, &[t])?,
+            Agent::Sac(s) => s.save(&path, &extra, &[t])?,
+        }
+        Ok(())
     }
 
     /// Ends the run: final checkpoint and `run.json`.
@@ -459,15 +642,30 @@ impl Trainer {
             "mean_return_last_20".into(),
             json(serde_json::to_value(self.mean_return_last_20())),
         );
-        extra.insert("last_update".into(), json(serde_json::to_value(&last)));
+        match &self.agent {
+            Agent::Ppo(_) => {
+                extra.insert("last_update".into(), json(serde_json::to_value(&last)));
+            }
+            Agent::Sac(_) => {
+                let l = self.last_sac;
+                let v = serde_json::json!({
+                    "critic_loss": l.map(|l| l.critic_loss),
+                    "actor_loss": l.map(|l| l.actor_loss),
+                    "ent_coef_loss": l.and_then(|l| l.ent_coef_loss),
+                    "entropy": l.map(|l| l.entropy),
+                    "ent_coef": l.map(|l| l.ent_coef),
+                });
+                extra.insert("last_update".into(), v);
+            }
+        }
         let r = RunRecord {
             method: self.spec.algo.clone(),
             seed: self.spec.seed,
-            episodes: self.ppo.episodes(),
-            env_steps: self.ppo.env_steps(),
-            updates: self.ppo.updates(),
+            episodes: self.agent.episodes(),
+            env_steps: self.agent.env_steps(),
+            updates: self.updates,
             wall_s,
-            steps_per_s: self.ppo.env_steps() as f64 / wall_s.max(1e-9),
+            steps_per_s: self.agent.env_steps() as f64 / wall_s.max(1e-9),
             change_points: self.envs_change_points(),
             counters: Default::default(),
             extra,
@@ -489,9 +687,15 @@ impl Trainer {
     }
 }
 
-/// The per-update metrics of `nsrl train` (the same as `nsrl run`'s).
-fn metric_names() -> Vec<String> {
-    METRICS.iter().map(|m| m.to_string()).collect()
+/// The per-update metrics of `nsrl train` (PPO: the same as `nsrl run`'s;
+/// SAC: [`SAC_METRICS`]).
+fn metric_names(spec: &TrainSpec) -> Vec<String> {
+    let names: &[&str] = if spec.algo == "sac" {
+        &SAC_METRICS
+    } else {
+        &METRICS
+    };
+    names.iter().map(|m| m.to_string()).collect()
 }
 
 fn push_recent(q: &mut VecDeque<f64>, r: f64) {
@@ -508,7 +712,17 @@ fn push_recent(q: &mut VecDeque<f64>, r: f64) {
 /// count); native ids step in-process, their schedules counting the episodes
 /// of all sub-envs together.
 pub fn build(spec: &TrainSpec) -> Result<(Ppo, Box<dyn VectorEnv>)> {
-    let n = spec.ppo.n_envs;
+    match build_agent(spec)? {
+        (Agent::Ppo(p), envs) => Ok((*p, envs)),
+        (Agent::Sac(_), _) => {
+            Err(AgentError::config("algo", &spec.algo, "ppo (train::build builds PPO runs)").into())
+        }
+    }
+}
+
+/// The learner (PPO or SAC) and vector env a spec describes (see [`build`]).
+fn build_agent(spec: &TrainSpec) -> Result<(Agent, Box<dyn VectorEnv>)> {
+    let n = spec.n_envs();
     let envs: Box<dyn VectorEnv> =
         match nsrl_envs::gym::make_vector(&spec.env, n, n.min(2), spec.seed)? {
             Some(v) => v,
@@ -520,35 +734,49 @@ pub fn build(spec: &TrainSpec) -> Result<(Ppo, Box<dyn VectorEnv>)> {
         };
     let obs = envs.single_observation_space().clone();
     let act = envs.single_action_space().clone();
+    if spec.algo == "sac" {
+        let sac = Sac::new(spec.sac_config(), &obs, &act, spec.seed)?;
+        return Ok((Agent::Sac(Box::new(sac)), envs));
+    }
     let mut ppo = Ppo::new(spec.ppo.clone(), &obs, &act, spec.seed)?;
     ppo.set_lr_horizon(if spec.steps > 0 {
         LrHorizon::Steps(spec.steps)
     } else {
         LrHorizon::Episodes(spec.episodes)
     });
-    Ok((ppo, envs))
+    Ok((Agent::Ppo(Box::new(ppo)), envs))
 }
 
 /// Brings a fresh vector env to the state the learner left its envs in, by
 /// resetting it with the learner's seed and replaying `actions`
 /// (`[steps, n_envs · act_dim]`, stored actions).
-fn replay(ppo: &Ppo, envs: &mut dyn VectorEnv, actions: &[f32]) -> Result<()> {
-    let Some(want) = ppo.current_obs() else {
+fn replay(agent: &Agent, envs: &mut dyn VectorEnv, actions: &[f32]) -> Result<()> {
+    let (want, seed, ad) = match agent {
+        Agent::Ppo(p) => (
+            p.current_obs().map(|o| o.to_vec()),
+            p.env_seed(),
+            p.net().action_kind().stored_dim(),
+        ),
+        Agent::Sac(s) => (s.current_obs(), s.seed(), s.stored_action_dim()),
+    };
+    let Some(want) = want else {
         return Ok(());
     };
-    let kind = ppo.net().action_kind();
-    let ad = kind.stored_dim();
+    let to_env = |a: &[f32]| match agent {
+        Agent::Ppo(p) => p.net().action_kind().to_env_action(a),
+        Agent::Sac(s) => s.env_action(a),
+    };
     let n = envs.num_envs();
-    let mut obs = envs.reset(Some(ppo.env_seed()))?;
+    let mut obs = envs.reset(Some(seed))?;
     for step in actions.chunks(n * ad) {
-        let acts: Vec<_> = step.chunks(ad).map(|a| kind.to_env_action(a)).collect();
+        let acts: Vec<_> = step.chunks(ad).map(to_env).collect();
         obs = envs.step(&acts)?.obs;
     }
     let got: Vec<f32> = obs.concat();
     if got.len() != want.len()
         || got
             .iter()
-            .zip(want)
+            .zip(&want)
             .any(|(a, b)| a.to_bits() != b.to_bits())
     {
         return Err(AgentError::Checkpoint(

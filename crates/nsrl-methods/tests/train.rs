@@ -54,7 +54,7 @@ fn same_seed_same_episodes_and_resume_is_bit_identical() {
     }
     drop(t);
     let mut t = Trainer::resume(&c).unwrap();
-    assert_eq!(t.ppo().updates(), 3);
+    assert_eq!(t.ppo().unwrap().updates(), 3);
     while !t.done() {
         t.step().unwrap();
     }

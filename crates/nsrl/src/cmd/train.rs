@@ -22,7 +22,8 @@ pub struct TrainArgs {
     /// Environment id (see `nsrl env list`).
     #[arg(long)]
     pub env: Option<String>,
-    /// Learner: ppo.
+    /// Learner: ppo or sac (SAC's hyperparameters: the `[sac]` table of
+    /// --config, SB3's defaults otherwise).
     #[arg(long)]
     pub algo: Option<String>,
     /// Hyperparameter preset: sb3, cleanrl or thesis (default sb3).
@@ -152,27 +153,18 @@ pub fn run(a: TrainArgs) -> anyhow::Result<()> {
     );
     bar.set_prefix(unit);
     let session_start = Instant::now();
-    let steps_at_start = trainer.ppo().env_steps();
+    let steps_at_start = trainer.env_steps();
     while !trainer.done() {
         trainer.step()?;
-        let ppo = trainer.ppo();
-        bar.set_position(
-            if spec.steps > 0 {
-                ppo.env_steps()
-            } else {
-                ppo.episodes()
-            }
-            .min(len),
-        );
-        let sps = (ppo.env_steps() - steps_at_start) as f64
-            / session_start.elapsed().as_secs_f64().max(1e-9);
+        let (env_steps, episodes) = (trainer.env_steps(), trainer.episodes());
+        bar.set_position(if spec.steps > 0 { env_steps } else { episodes }.min(len));
+        let sps =
+            (env_steps - steps_at_start) as f64 / session_start.elapsed().as_secs_f64().max(1e-9);
         let recent = trainer
             .mean_return_last_20()
             .map_or("-".to_string(), |r| format!("{r:.1}"));
         bar.set_message(format!(
-            "| {} steps, {} episodes, return(last 20) {recent}, {sps:.0} steps/s",
-            ppo.env_steps(),
-            ppo.episodes()
+            "| {env_steps} steps, {episodes} episodes, return(last 20) {recent}, {sps:.0} steps/s"
         ));
     }
     bar.finish_and_clear();
