@@ -58,11 +58,13 @@ struct PpoState {
     opt_steps: u64,
 }
 
-fn bytes(v: &[f32]) -> Vec<u8> {
+/// `f32`s as little-endian bytes (a safetensors F32 tensor's data).
+pub(crate) fn bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-fn floats(b: &[u8]) -> Vec<f32> {
+/// The inverse of [`bytes`].
+pub(crate) fn floats(b: &[u8]) -> Vec<f32> {
     b.chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect()
@@ -73,16 +75,124 @@ struct SpaceDoc {
     space: Space,
 }
 
-fn space_toml(s: &Space) -> Result<String> {
+/// A space as TOML (JSON has no infinity; box bounds may be infinite).
+pub(crate) fn space_toml(s: &Space) -> Result<String> {
     toml::to_string(&SpaceDoc { space: s.clone() }).map_err(ck)
 }
 
-fn space_from_toml(s: &str) -> Result<Space> {
+/// The inverse of [`space_toml`].
+pub(crate) fn space_from_toml(s: &str) -> Result<Space> {
     Ok(toml::from_str::<SpaceDoc>(s).map_err(ck)?.space)
 }
 
-fn ck<E: std::fmt::Display>(e: E) -> AgentError {
+/// A checkpoint error from any message.
+pub(crate) fn ck<E: std::fmt::Display>(e: E) -> AgentError {
     AgentError::Checkpoint(e.to_string())
+}
+
+/// A tensor to write: `(name, shape, little-endian f32 bytes)`.
+pub(crate) type NamedBytes = (String, Vec<usize>, Vec<u8>);
+
+/// Writes a learner's checkpoint to `path` atomically (`<path>.tmp`, then
+/// renamed): its tensors `named`, the caller's `tensors` as `extra.<name>`,
+/// and in the header's metadata the learner's `state` as JSON under `key`
+/// and the caller's `extra` JSON under `nsrl.extra`.
+pub(crate) fn write_file<S: Serialize>(
+    path: &Path,
+    mut named: Vec<NamedBytes>,
+    tensors: &[ExtraTensor],
+    key: &str,
+    state: &S,
+    extra: &serde_json::Value,
+) -> Result<()> {
+    for (name, shape, v) in tensors {
+        if shape.iter().product::<usize>() != v.len() {
+            return Err(AgentError::Length {
+                what: format!("extra tensor {name}"),
+                expected: shape.iter().product(),
+                got: v.len(),
+            });
+        }
+        named.push((format!("extra.{name}"), shape.clone(), bytes(v)));
+    }
+    let views = named
+        .iter()
+        .map(|(n, s, b)| {
+            Ok((
+                n.clone(),
+                TensorView::new(Dtype::F32, s.clone(), b).map_err(ck)?,
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut meta = HashMap::new();
+    meta.insert(key.to_string(), serde_json::to_string(state).map_err(ck)?);
+    meta.insert("nsrl.extra".to_string(), extra.to_string());
+    let tmp = path.with_extension("tmp");
+    safetensors::serialize_to_file(views, Some(meta), &tmp).map_err(ck)?;
+    std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))?;
+    Ok(())
+}
+
+/// A checkpoint file read by [`read_file`]: its tensors, the learner's
+/// state and the caller's JSON.
+pub(crate) struct ReadFile<'a, S> {
+    /// The tensors.
+    pub st: safetensors::SafeTensors<'a>,
+    /// The learner's state (metadata under the learner's key).
+    pub state: S,
+    /// The caller's JSON (`Null` when absent).
+    pub extra: serde_json::Value,
+}
+
+/// Reads the checkpoint bytes `raw` (of `path`, for messages) written by
+/// [`write_file`] with `key`; refuses another [`FORMAT`].
+pub(crate) fn read_file<'a, S: serde::de::DeserializeOwned>(
+    raw: &'a [u8],
+    path: &Path,
+    key: &str,
+) -> Result<ReadFile<'a, S>> {
+    #[derive(Deserialize)]
+    struct Format {
+        format: u32,
+    }
+    let st = safetensors::SafeTensors::deserialize(raw).map_err(ck)?;
+    let (_, md) = safetensors::SafeTensors::read_metadata(raw).map_err(ck)?;
+    let meta = md.metadata().clone().unwrap_or_default();
+    let json = meta
+        .get(key)
+        .ok_or_else(|| ck(format!("{} has no {key} metadata", path.display())))?;
+    let format = serde_json::from_str::<Format>(json).map_err(ck)?.format;
+    if format != FORMAT {
+        return Err(ck(format!("format {format} (this build reads {FORMAT})")));
+    }
+    let state = serde_json::from_str(json).map_err(ck)?;
+    let extra = match meta.get("nsrl.extra") {
+        Some(s) => serde_json::from_str(s).map_err(ck)?,
+        None => serde_json::Value::Null,
+    };
+    Ok(ReadFile { st, state, extra })
+}
+
+/// The caller's tensors of a checkpoint (`extra.<name>`), sorted by name.
+pub(crate) fn extra_tensors(st: &safetensors::SafeTensors<'_>) -> Result<Vec<ExtraTensor>> {
+    let mut names: Vec<String> = st
+        .names()
+        .into_iter()
+        .filter(|n| n.starts_with("extra."))
+        .map(|s| s.to_string())
+        .collect();
+    names.sort();
+    names
+        .into_iter()
+        .map(|n| {
+            let t = st.tensor(&n).map_err(ck)?;
+            Ok((
+                n["extra.".len()..].to_string(),
+                t.shape().to_vec(),
+                floats(t.data()),
+            ))
+        })
+        .collect()
 }
 
 impl Ppo {
@@ -117,7 +227,7 @@ impl Ppo {
             updates: self.updates,
             opt_steps: self.opt_steps,
         };
-        let mut named: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+        let mut named: Vec<NamedBytes> = Vec::new();
         for e in &self.layout().entries {
             named.push((
                 format!("params.{}", e.name),
@@ -143,59 +253,14 @@ impl Ppo {
         for (i, st) in self.ep_states.iter().enumerate() {
             named.push((format!("learner.ep_states.{i}"), vec![st.len()], bytes(st)));
         }
-        for (name, shape, v) in tensors {
-            if shape.iter().product::<usize>() != v.len() {
-                return Err(AgentError::Length {
-                    what: format!("extra tensor {name}"),
-                    expected: shape.iter().product(),
-                    got: v.len(),
-                });
-            }
-            named.push((format!("extra.{name}"), shape.clone(), bytes(v)));
-        }
-        let views = named
-            .iter()
-            .map(|(n, s, b)| {
-                Ok((
-                    n.clone(),
-                    TensorView::new(Dtype::F32, s.clone(), b).map_err(ck)?,
-                ))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let mut meta = HashMap::new();
-        meta.insert(
-            "nsrl.ppo".to_string(),
-            serde_json::to_string(&state).map_err(ck)?,
-        );
-        meta.insert("nsrl.extra".to_string(), extra.to_string());
-        let tmp = path.with_extension("tmp");
-        safetensors::serialize_to_file(views, Some(meta), &tmp).map_err(ck)?;
-        std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))?;
-        Ok(())
+        write_file(path, named, tensors, "nsrl.ppo", &state, extra)
     }
 
     /// Loads a learner saved by [`Ppo::save`]; returns it with the caller's
     /// JSON and tensors.
     pub fn load(path: &Path) -> Result<(Ppo, serde_json::Value, Vec<ExtraTensor>)> {
         let buf = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
-        let st = safetensors::SafeTensors::deserialize(&buf).map_err(ck)?;
-        let (_, md) = safetensors::SafeTensors::read_metadata(&buf).map_err(ck)?;
-        let meta = md.metadata().clone().unwrap_or_default();
-        let state: PpoState = serde_json::from_str(
-            meta.get("nsrl.ppo")
-                .ok_or_else(|| ck(format!("{} has no nsrl.ppo metadata", path.display())))?,
-        )
-        .map_err(ck)?;
-        if state.format != FORMAT {
-            return Err(ck(format!(
-                "format {} (this build reads {FORMAT})",
-                state.format
-            )));
-        }
-        let extra: serde_json::Value = match meta.get("nsrl.extra") {
-            Some(s) => serde_json::from_str(s).map_err(ck)?,
-            None => serde_json::Value::Null,
-        };
+        let ReadFile { st, state, extra } = read_file::<PpoState>(&buf, path, "nsrl.ppo")?;
         let obs_space = space_from_toml(&state.obs_space)?;
         let act_space = space_from_toml(&state.act_space)?;
         let mut ppo = Ppo::new(state.config, &obs_space, &act_space, state.seed)?;
@@ -255,22 +320,7 @@ impl Ppo {
         ppo.episodes = state.episodes;
         ppo.updates = state.updates;
         ppo.opt_steps = state.opt_steps;
-        let mut tensors = Vec::new();
-        let mut names: Vec<String> = st
-            .names()
-            .into_iter()
-            .filter(|n| n.starts_with("extra."))
-            .map(|s| s.to_string())
-            .collect();
-        names.sort();
-        for n in names {
-            let t = st.tensor(&n).map_err(ck)?;
-            tensors.push((
-                n["extra.".len()..].to_string(),
-                t.shape().to_vec(),
-                floats(t.data()),
-            ));
-        }
+        let tensors = extra_tensors(&st)?;
         Ok((ppo, extra, tensors))
     }
 }

@@ -19,8 +19,10 @@ use crate::rollout::Minibatch;
 
 /// `C (m×n, row-major) = [C +] op(A) · op(B)` with `op(A)` m×k and `op(B)`
 /// k×n; `a_t`/`b_t` say that A is stored as k×m / B as n×k (transposed).
+/// Single-threaded, so results never depend on the machine (SAC's
+/// hand-written networks use it too).
 #[allow(clippy::too_many_arguments)]
-fn matmul(
+pub(crate) fn matmul(
     c: &mut [f32],
     a: &[f32],
     b: &[f32],
@@ -166,16 +168,7 @@ pub(crate) fn backward(
             false,
         );
         for (d, &h) in dx.iter_mut().zip(&acts[l]) {
-            *d *= match act {
-                Activation::Tanh => 1.0 - h * h,
-                Activation::Relu => {
-                    if h > 0.0 {
-                        1.0
-                    } else {
-                        0.0
-                    }
-                }
-            };
+            *d *= act.deriv_from_output(h);
         }
         dz = dx;
     }

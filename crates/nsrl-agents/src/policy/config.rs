@@ -24,6 +24,22 @@ impl Activation {
         }
     }
 
+    /// `d act(z) / dz` through the activation's output `h = act(z)` (the
+    /// hand-written backward passes: fused PPO, TRPO, SAC).
+    #[inline]
+    pub(crate) fn deriv_from_output(self, h: f32) -> f32 {
+        match self {
+            Activation::Tanh => 1.0 - h * h,
+            Activation::Relu => {
+                if h > 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
     pub(super) fn apply(self, x: &Tensor) -> candle_core::Result<Tensor> {
         match self {
             Activation::Tanh => crate::fast_tanh::tanh_tensor(x),

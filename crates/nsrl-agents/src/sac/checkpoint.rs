@@ -16,19 +16,20 @@
 //! `(2 · obs_dim + act_dim + 2) · 4` bytes per transition: 36 MB for a full
 //! 10⁶-transition Pendulum buffer, far more for pixels).
 
-use std::collections::HashMap;
 use std::path::Path;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use safetensors::tensor::{Dtype, TensorView};
+use safetensors::tensor::Dtype;
 use serde::{Deserialize, Serialize};
 
 use super::{Sac, SacConfig};
 use crate::adam::Adam;
-use crate::checkpoint::{ExtraTensor, FORMAT};
+use crate::checkpoint::{
+    bytes, ck, extra_tensors, floats, read_file, space_from_toml, space_toml, write_file,
+    ExtraTensor, NamedBytes, ReadFile, FORMAT,
+};
 use crate::error::{AgentError, Result};
-use nsrl_envs::Space;
 
 #[derive(Serialize, Deserialize)]
 struct RngState {
@@ -85,33 +86,6 @@ struct SacState {
     grad_steps: u64,
 }
 
-#[derive(Serialize, Deserialize)]
-struct SpaceDoc {
-    space: Space,
-}
-
-fn space_toml(s: &Space) -> Result<String> {
-    toml::to_string(&SpaceDoc { space: s.clone() }).map_err(ck)
-}
-
-fn space_from_toml(s: &str) -> Result<Space> {
-    Ok(toml::from_str::<SpaceDoc>(s).map_err(ck)?.space)
-}
-
-fn ck<E: std::fmt::Display>(e: E) -> AgentError {
-    AgentError::Checkpoint(e.to_string())
-}
-
-fn bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
-}
-
-fn floats(b: &[u8]) -> Vec<f32> {
-    b.chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
-}
-
 impl Sac {
     /// Saves the learner (and the caller's `extra` JSON and tensors) to
     /// `path` atomically.
@@ -144,7 +118,7 @@ impl Sac {
             named.push((format!("adam.{n}.m"), a.m.clone()));
             named.push((format!("adam.{n}.v"), a.v.clone()));
         }
-        let mut shaped: Vec<(String, Vec<usize>, Vec<u8>)> = named
+        let mut shaped: Vec<NamedBytes> = named
             .into_iter()
             .map(|(n, v)| (n, vec![v.len()], bytes(&v)))
             .collect();
@@ -168,16 +142,6 @@ impl Sac {
                 bytes(&flat),
             ));
         }
-        for (name, shape, v) in tensors {
-            if shape.iter().product::<usize>() != v.len() {
-                return Err(AgentError::Length {
-                    what: format!("extra tensor {name}"),
-                    expected: shape.iter().product(),
-                    got: v.len(),
-                });
-            }
-            shaped.push((format!("extra.{name}"), shape.clone(), bytes(v)));
-        }
         let state = SacState {
             format: FORMAT,
             config: self.cfg.clone(),
@@ -195,49 +159,14 @@ impl Sac {
             episodes: self.episodes,
             grad_steps: self.grad_steps,
         };
-        let views = shaped
-            .iter()
-            .map(|(n, s, b)| {
-                Ok((
-                    n.clone(),
-                    TensorView::new(Dtype::F32, s.clone(), b).map_err(ck)?,
-                ))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let mut meta = HashMap::new();
-        meta.insert(
-            "nsrl.sac".to_string(),
-            serde_json::to_string(&state).map_err(ck)?,
-        );
-        meta.insert("nsrl.extra".to_string(), extra.to_string());
-        let tmp = path.with_extension("tmp");
-        safetensors::serialize_to_file(views, Some(meta), &tmp).map_err(ck)?;
-        std::fs::rename(&tmp, path).map_err(|e| AgentError::io(path, e))?;
-        Ok(())
+        write_file(path, shaped, tensors, "nsrl.sac", &state, extra)
     }
 
     /// Loads a learner saved by [`Sac::save`]; returns it with the caller's
     /// JSON and tensors.
     pub fn load(path: &Path) -> Result<(Sac, serde_json::Value, Vec<ExtraTensor>)> {
         let raw = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
-        let st = safetensors::SafeTensors::deserialize(&raw).map_err(ck)?;
-        let (_, md) = safetensors::SafeTensors::read_metadata(&raw).map_err(ck)?;
-        let meta = md.metadata().clone().unwrap_or_default();
-        let state: SacState = serde_json::from_str(
-            meta.get("nsrl.sac")
-                .ok_or_else(|| ck(format!("{} has no nsrl.sac metadata", path.display())))?,
-        )
-        .map_err(ck)?;
-        if state.format != FORMAT {
-            return Err(ck(format!(
-                "format {} (this build reads {FORMAT})",
-                state.format
-            )));
-        }
-        let extra: serde_json::Value = match meta.get("nsrl.extra") {
-            Some(s) => serde_json::from_str(s).map_err(ck)?,
-            None => serde_json::Value::Null,
-        };
+        let ReadFile { st, state, extra } = read_file::<SacState>(&raw, path, "nsrl.sac")?;
         let obs_space = space_from_toml(&state.obs_space)?;
         let act_space = space_from_toml(&state.act_space)?;
         let mut sac = Sac::new(state.config, &obs_space, &act_space, state.seed)?;
@@ -307,22 +236,7 @@ impl Sac {
         sac.vec_steps = state.vec_steps;
         sac.episodes = state.episodes;
         sac.grad_steps = state.grad_steps;
-        let mut names: Vec<String> = st
-            .names()
-            .into_iter()
-            .filter(|n| n.starts_with("extra."))
-            .map(|s| s.to_string())
-            .collect();
-        names.sort();
-        let mut extras = Vec::new();
-        for n in names {
-            let t = st.tensor(&n).map_err(ck)?;
-            extras.push((
-                n["extra.".len()..].to_string(),
-                t.shape().to_vec(),
-                floats(t.data()),
-            ));
-        }
+        let extras = extra_tensors(&st)?;
         Ok((sac, extra, extras))
     }
 }

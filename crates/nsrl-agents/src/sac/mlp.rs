@@ -17,64 +17,8 @@
 
 use rand::Rng;
 
+use crate::fused::matmul;
 use crate::policy::Activation;
-
-/// `C (m×n, row-major) = [C +] op(A) · op(B)` with `op(A)` m×k and `op(B)`
-/// k×n; `a_t`/`b_t` say that A is stored as k×m / B as n×k (transposed).
-/// Single-threaded, so results never depend on the machine.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn matmul(
-    c: &mut [f32],
-    a: &[f32],
-    b: &[f32],
-    m: usize,
-    n: usize,
-    k: usize,
-    a_t: bool,
-    b_t: bool,
-    acc: bool,
-) {
-    assert!(
-        c.len() >= m * n && a.len() >= m * k && b.len() >= k * n,
-        "matmul: buffers too small"
-    );
-    let (a_rs, a_cs) = if a_t {
-        (1, m as isize)
-    } else {
-        (k as isize, 1)
-    };
-    let (b_rs, b_cs) = if b_t {
-        (1, k as isize)
-    } else {
-        (n as isize, 1)
-    };
-    // SAFETY: the assert above guarantees that every index gemm touches
-    // (row-major C of m×n; A, B of m·k and k·n elements with the strides
-    // above) lies inside the slices; C does not alias A or B (&mut).
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            c.as_mut_ptr(),
-            1,
-            n as isize,
-            acc,
-            a.as_ptr(),
-            a_cs,
-            a_rs,
-            b.as_ptr(),
-            b_cs,
-            b_rs,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        )
-    }
-}
 
 /// The shape of an MLP: layer widths `dims[0] → dims[1] → … → dims[L]`.
 #[derive(Debug, Clone, PartialEq)]
@@ -222,16 +166,7 @@ impl Mlp {
                 return Some(dx);
             }
             for (d, &h) in dx.iter_mut().zip(&acts[l]) {
-                *d *= match self.act {
-                    Activation::Tanh => 1.0 - h * h,
-                    Activation::Relu => {
-                        if h > 0.0 {
-                            1.0
-                        } else {
-                            0.0
-                        }
-                    }
-                };
+                *d *= self.act.deriv_from_output(h);
             }
             dz = dx;
         }

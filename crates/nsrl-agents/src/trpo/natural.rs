@@ -29,7 +29,7 @@ use super::encoder::{self, EncForward};
 use crate::error::Result;
 use crate::fused;
 use crate::layout::NetPart;
-use crate::policy::{ActionKind, Activation, ActorCritic};
+use crate::policy::{ActionKind, ActorCritic};
 use crate::rollout::Minibatch;
 
 /// `½ ln 2π`.
@@ -51,21 +51,6 @@ fn dot8(a: &[f32], b: &[f32]) -> f32 {
         s += x * y;
     }
     s
-}
-
-/// `d act(z) / dz` expressed through the activation's output `h`.
-#[inline]
-fn act_deriv(act: Activation, h: f32) -> f32 {
-    match act {
-        Activation::Tanh => 1.0 - h * h,
-        Activation::Relu => {
-            if h > 0.0 {
-                1.0
-            } else {
-                0.0
-            }
-        }
-    }
 }
 
 /// Advantages normalised to mean 0 and unbiased standard deviation 1
@@ -358,7 +343,7 @@ impl<'a> PolicyBatch<'a> {
             Some(e) => {
                 let mut df = encoder::jvp(net, theta, e, v)?;
                 for (x, &f) in df.iter_mut().zip(&d.acts[0]) {
-                    *x *= act_deriv(act, f);
+                    *x *= act.deriv_from_output(f);
                 }
                 Some(df)
             }
@@ -384,7 +369,7 @@ impl<'a> PolicyBatch<'a> {
                 return Ok(dz);
             }
             for (z, &h) in dz.iter_mut().zip(&d.acts[l + 1]) {
-                *z *= act_deriv(act, h);
+                *z *= act.deriv_from_output(h);
             }
             dh = Some(dz);
         }
