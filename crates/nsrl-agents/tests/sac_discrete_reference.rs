@@ -12,33 +12,15 @@
 //! `sac_sb3.rs` (1e-6 for actor and critics, 0.1 % of an Adam step of
 //! 1e-3; 5e-7 for the targets; 1e-7 for `log α`).
 
+mod reference;
+
 use nsrl_agents::sac::{Batch, Sac, SacConfig};
 use nsrl_envs::Space;
-use serde_json::Value;
-
-fn floats(v: &Value) -> Vec<f32> {
-    v.as_array()
-        .expect("an array")
-        .iter()
-        .map(|x| x.as_f64().expect("a number") as f32)
-        .collect()
-}
-
-fn max_diff(a: &[f32], b: &[f32]) -> f32 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
-}
+use reference::{assert_sac_step, floats};
 
 #[test]
 fn two_discrete_steps_match_the_torch_reference() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/sac/discrete_torch_update.json"
-    );
-    let r: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let r = reference::load("sac/discrete_torch_update.json");
     let hidden = r["hidden_sizes"]
         .as_array()
         .unwrap()
@@ -75,49 +57,6 @@ fn two_discrete_steps_match_the_torch_reference() {
             dones: floats(&v["dones"]),
         };
         let stats = sac.update_on(&b, &[], &[]).unwrap();
-        let want = &r["params"][k + 1];
-        let s = &r["stats"][k];
-        let d_actor = max_diff(sac.actor_params(), &floats(&want["actor"]));
-        let d_critic = max_diff(sac.critic_params(), &floats(&want["critic"]));
-        let d_target = max_diff(sac.target_params(), &floats(&want["target"]));
-        let d_alpha = (sac.log_alpha() - want["log_alpha"].as_f64().unwrap() as f32).abs();
-        eprintln!(
-            "step {}: max |Δ| actor {d_actor:.3e}, critic {d_critic:.3e}, target \
-             {d_target:.3e}, log α {d_alpha:.3e}; losses critic {:.6} (torch {:.6}), actor \
-             {:.6} (torch {:.6})",
-            k + 1,
-            stats.critic_loss,
-            s["critic_loss"].as_f64().unwrap(),
-            stats.actor_loss,
-            s["actor_loss"].as_f64().unwrap(),
-        );
-        let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * (1.0 + b.abs());
-        assert!(close(stats.critic_loss, s["critic_loss"].as_f64().unwrap()));
-        assert!(close(stats.actor_loss, s["actor_loss"].as_f64().unwrap()));
-        assert!(close(stats.ent_coef, s["ent_coef"].as_f64().unwrap()));
-        assert!(close(
-            stats.ent_coef_loss.unwrap(),
-            s["ent_coef_loss"].as_f64().unwrap()
-        ));
-        assert!(
-            d_actor <= 1e-6,
-            "step {}: actor differs by {d_actor}",
-            k + 1
-        );
-        assert!(
-            d_critic <= 1e-6,
-            "step {}: critic differs by {d_critic}",
-            k + 1
-        );
-        assert!(
-            d_target <= 5e-7,
-            "step {}: target differs by {d_target}",
-            k + 1
-        );
-        assert!(
-            d_alpha <= 1e-7,
-            "step {}: log α differs by {d_alpha}",
-            k + 1
-        );
+        assert_sac_step(&sac, &stats, &r, k, "torch");
     }
 }

@@ -19,32 +19,15 @@
 //! agree to 1e-7. Measured: at most 6.0e-8 (actor, critic), 1.5e-8
 //! (targets), 1.4e-8 (`log α`) over the two steps, i.e. a few float32 ulps.
 
+mod reference;
+
 use nsrl_agents::sac::{Batch, Sac, SacConfig};
 use nsrl_envs::Space;
+use reference::{assert_sac_step, floats};
 use serde_json::Value;
 
-fn floats(v: &Value) -> Vec<f32> {
-    v.as_array()
-        .expect("an array")
-        .iter()
-        .map(|x| x.as_f64().expect("a number") as f32)
-        .collect()
-}
-
 fn reference() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/sac/sb3_sac_update.json"
-    );
-    serde_json::from_str(&std::fs::read_to_string(path).expect("the reference file")).unwrap()
-}
-
-fn max_diff(a: &[f32], b: &[f32]) -> f32 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
+    reference::load("sac/sb3_sac_update.json")
 }
 
 fn batch(v: &Value) -> Batch {
@@ -104,49 +87,6 @@ fn two_gradient_steps_match_sb3() {
         let stats = sac
             .update_on(&b, &floats(&eps["pi"]), &floats(&eps["next"]))
             .unwrap();
-        let want = &r["params"][k + 1];
-        let s = &r["stats"][k];
-        let d_actor = max_diff(sac.actor_params(), &floats(&want["actor"]));
-        let d_critic = max_diff(sac.critic_params(), &floats(&want["critic"]));
-        let d_target = max_diff(sac.target_params(), &floats(&want["target"]));
-        let d_alpha = (sac.log_alpha() - want["log_alpha"].as_f64().unwrap() as f32).abs();
-        eprintln!(
-            "step {}: max |Δ| actor {d_actor:.3e}, critic {d_critic:.3e}, target \
-             {d_target:.3e}, log α {d_alpha:.3e}; losses critic {:.6} (SB3 {:.6}), actor \
-             {:.6} (SB3 {:.6})",
-            k + 1,
-            stats.critic_loss,
-            s["critic_loss"].as_f64().unwrap(),
-            stats.actor_loss,
-            s["actor_loss"].as_f64().unwrap(),
-        );
-        let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * (1.0 + b.abs());
-        assert!(close(stats.critic_loss, s["critic_loss"].as_f64().unwrap()));
-        assert!(close(stats.actor_loss, s["actor_loss"].as_f64().unwrap()));
-        assert!(close(stats.ent_coef, s["ent_coef"].as_f64().unwrap()));
-        assert!(close(
-            stats.ent_coef_loss.unwrap(),
-            s["ent_coef_loss"].as_f64().unwrap()
-        ));
-        assert!(
-            d_actor <= 1e-6,
-            "step {}: actor differs by {d_actor}",
-            k + 1
-        );
-        assert!(
-            d_critic <= 1e-6,
-            "step {}: critic differs by {d_critic}",
-            k + 1
-        );
-        assert!(
-            d_target <= 5e-7,
-            "step {}: target differs by {d_target}",
-            k + 1
-        );
-        assert!(
-            d_alpha <= 1e-7,
-            "step {}: log α differs by {d_alpha}",
-            k + 1
-        );
+        assert_sac_step(&sac, &stats, &r, k, "SB3");
     }
 }

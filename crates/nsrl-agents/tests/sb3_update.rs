@@ -11,19 +11,14 @@
 //! (loss, gradient, clipping, Adam) SB3's parameters after them, up to
 //! float32 rounding (torch and nsrl sum in different orders).
 
+mod reference;
+
 use nsrl_agents::ppo::GradEngine;
 use nsrl_agents::rollout::Rollout;
 use nsrl_agents::{NoHook, Ppo, PpoConfig};
 use nsrl_envs::Space;
+use reference::{floats, max_abs_diff};
 use serde_json::Value;
-
-fn floats(v: &Value) -> Vec<f32> {
-    v.as_array()
-        .expect("an array")
-        .iter()
-        .map(|x| x.as_f64().expect("a number") as f32)
-        .collect()
-}
 
 /// The flat parameter vector of `learner`'s layout from the JSON's named
 /// tensors (torch's layout, weight `[out, in]`, is nsrl's).
@@ -38,44 +33,11 @@ fn flat(learner: &Ppo, named: &Value) -> Vec<f32> {
 }
 
 fn reference() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/sb3/ppo_update.json"
-    );
-    serde_json::from_str(&std::fs::read_to_string(path).expect("the reference file")).unwrap()
+    reference::load("sb3/ppo_update.json")
 }
 
-/// SB3's rollout as nsrl's (its episode starts turned into terminations:
-/// no episode reaches CartPole's time limit in 128 steps).
 fn rollout(r: &Value) -> Rollout {
-    let starts = floats(&r["episode_starts"]);
-    let t = starts.len();
-    let mut terminated: Vec<bool> = (1..t).map(|i| starts[i] == 1.0).collect();
-    terminated.push(r["last_done"].as_bool().unwrap());
-    Rollout {
-        n_envs: 1,
-        n_steps: t,
-        obs_dim: 4,
-        act_dim: 1,
-        obs: floats(&r["obs"]),
-        actions: floats(&r["actions"]),
-        rewards: floats(&r["rewards"]),
-        terminated,
-        truncated: vec![false; t],
-        values: floats(&r["values"]),
-        log_probs: floats(&r["log_probs"]),
-        final_values: vec![0.0; t],
-        last_values: vec![r["last_value"].as_f64().unwrap() as f32],
-        stages: vec![0; t],
-        ..Rollout::default()
-    }
-}
-
-fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
+    reference::sb3_rollout(r, floats)
 }
 
 #[test]

@@ -17,12 +17,15 @@
 //! starts from SB3's parameters and replays the same rollout with the same
 //! draws ([`Trpo::update_replay`]).
 
+mod reference;
+
 use nsrl_agents::layout::NetPart;
 use nsrl_agents::learner::{Learner, OptimizerState};
 use nsrl_agents::rollout::Rollout;
 use nsrl_agents::trpo::{Trpo, TrpoConfig, TrpoReplay};
 use nsrl_agents::NoHook;
 use nsrl_envs::Space;
+use reference::max_abs_diff;
 use serde_json::Value;
 
 /// Decodes standard base64 (with `=` padding).
@@ -76,45 +79,12 @@ fn flat(learner: &Trpo, named: &Value, part: Option<NetPart>) -> Vec<f32> {
 }
 
 fn reference() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/trpo/trpo_update.json"
-    );
-    serde_json::from_str(&std::fs::read_to_string(path).expect("the reference file")).unwrap()
+    reference::load("trpo/trpo_update.json")
 }
 
-/// SB3's rollout as nsrl's (episode starts turned into terminations: no
-/// episode reaches CartPole's time limit in 128 steps).
+/// SB3's rollout as nsrl's.
 fn rollout(r: &Value) -> Rollout {
-    let starts = floats(&r["episode_starts"]);
-    let t = starts.len();
-    let mut terminated: Vec<bool> = (1..t).map(|i| starts[i] == 1.0).collect();
-    terminated.push(r["last_done"].as_bool().unwrap());
-    Rollout {
-        n_envs: 1,
-        n_steps: t,
-        obs_dim: 4,
-        act_dim: 1,
-        obs: floats(&r["obs"]),
-        actions: floats(&r["actions"]),
-        rewards: floats(&r["rewards"]),
-        terminated,
-        truncated: vec![false; t],
-        values: floats(&r["values"]),
-        log_probs: floats(&r["log_probs"]),
-        final_values: vec![0.0; t],
-        last_values: vec![r["last_value"].as_f64().unwrap() as f32],
-        stages: vec![0; t],
-        ..Rollout::default()
-    }
-}
-
-fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
+    reference::sb3_rollout(r, floats)
 }
 
 fn max_abs(a: &[f32]) -> f32 {
