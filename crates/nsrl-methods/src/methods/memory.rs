@@ -3,7 +3,8 @@
 //! the last rollout before it is stored (with its log-probabilities and
 //! advantages at the time), and for every later minibatch the learner's
 //! loss gradient on each stored sample is what the method compares the
-//! current gradient with. GEM ([`super::gem`]) uses the same memory.
+//! current gradient with. GEM ([`super::gem`]) uses the same memory; the
+//! three share their adapter around it ([`super::surgery`]).
 
 use nsrl_agents::hook::GradContext;
 use nsrl_agents::rollout::Minibatch;

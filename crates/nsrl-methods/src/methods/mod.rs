@@ -31,4 +31,5 @@ pub mod pc;
 pub mod pcgrad;
 pub mod ppo;
 pub mod restart;
+pub mod surgery;
 pub mod trpo;

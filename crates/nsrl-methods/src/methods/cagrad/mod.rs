@@ -24,14 +24,14 @@ use std::collections::BTreeMap;
 
 use nsrl_agents::adapters::cagrad::{cagrad_direction, CAGRAD_C};
 use nsrl_agents::adapters::AdapterError;
-use nsrl_agents::hook::{GradContext, UpdateHook};
 use nsrl_agents::learner::Learner;
 use serde::{Deserialize, Serialize};
 
 use super::memory::StageMemory;
+use super::surgery::{Surgery, SurgeryAdapter, SurgeryRule};
 use crate::config::{int_in, real};
 use crate::error::Result;
-use crate::gradient::{Adapter, ChangeContext, GradientMethodDef, MethodOptions};
+use crate::gradient::{Adapter, GradientMethodDef, MethodOptions};
 use crate::method::{OracleMode, RunContext};
 
 /// CAGrad's options (`[method.cagrad]`).
@@ -107,75 +107,49 @@ pub fn cagrad_step(
     }
 }
 
-/// CAGrad's adapter.
-pub struct CagradAdapter {
-    memory: StageMemory,
+/// CAGrad's rule: replace every minibatch gradient by CAGrad's direction
+/// (`adapted` counts them, `conflicting` those where some pair of the
+/// gradients conflicted).
+pub struct CagradRule {
     c: f64,
     rescale: bool,
     adapted: u64,
     conflicting: u64,
-    fallback: u64,
-    changes: u64,
 }
+
+impl SurgeryRule for CagradRule {
+    const NAME: &'static str = "cagrad";
+    fn apply(&mut self, g: &[f32], memories: &[&[f32]]) -> Result<Surgery, AdapterError> {
+        Ok(match cagrad_step(g, memories, self.c, self.rescale)? {
+            CagradStep::Adapted(g, conflict) => {
+                self.adapted += 1;
+                self.conflicting += conflict as u64;
+                Surgery::Replaced(g)
+            }
+            CagradStep::Fallback(why) => Surgery::Fallback(why),
+        })
+    }
+    fn counters(&self, out: &mut BTreeMap<String, u64>) {
+        out.insert("adapted".to_string(), self.adapted);
+        out.insert("conflicting".to_string(), self.conflicting);
+    }
+}
+
+/// CAGrad's adapter.
+pub type CagradAdapter = SurgeryAdapter<CagradRule>;
 
 impl CagradAdapter {
     /// An adapter with no memory yet.
     pub fn new(o: &CagradOptions, seed: u64) -> Self {
-        Self {
-            memory: StageMemory::new(o.memory_size, seed, 81),
-            c: o.c,
-            rescale: o.rescale,
-            adapted: 0,
-            conflicting: 0,
-            fallback: 0,
-            changes: 0,
-        }
-    }
-}
-
-impl UpdateHook for CagradAdapter {
-    fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> nsrl_agents::Result<()> {
-        if self.memory.is_empty() {
-            return Ok(());
-        }
-        let grads = self.memory.gradients(ctx)?;
-        let refs: Vec<&[f32]> = grads.iter().map(|g| g.as_slice()).collect();
-        match cagrad_step(ctx.grad, &refs, self.c, self.rescale)
-            .map_err(|e| nsrl_agents::AgentError::Hook(e.to_string()))?
-        {
-            CagradStep::Adapted(g, conflict) => {
-                self.adapted += 1;
-                self.conflicting += conflict as u64;
-                ctx.grad.copy_from_slice(&g);
-            }
-            CagradStep::Fallback(why) => {
-                if self.fallback == 0 {
-                    tracing::warn!(
-                        "cagrad: {why} at optimizer step {}; this minibatch keeps its own gradient (counted as `fallback`)",
-                        ctx.step
-                    );
-                }
-                self.fallback += 1;
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Adapter for CagradAdapter {
-    fn on_change(&mut self, _: &mut dyn Learner, ctx: &ChangeContext<'_>) -> Result<()> {
-        self.memory.store(ctx);
-        self.changes += 1;
-        Ok(())
-    }
-
-    fn counters(&self) -> BTreeMap<String, u64> {
-        BTreeMap::from([
-            ("changes".to_string(), self.changes),
-            ("adapted".to_string(), self.adapted),
-            ("conflicting".to_string(), self.conflicting),
-            ("fallback".to_string(), self.fallback),
-        ])
+        SurgeryAdapter::with_rule(
+            StageMemory::new(o.memory_size, seed, 81),
+            CagradRule {
+                c: o.c,
+                rescale: o.rescale,
+                adapted: 0,
+                conflicting: 0,
+            },
+        )
     }
 }
 

@@ -18,15 +18,15 @@ use std::collections::BTreeMap;
 
 use nsrl_agents::adapters::gem::{gem_project, GEM_RIDGE};
 use nsrl_agents::adapters::AdapterError;
-use nsrl_agents::hook::{GradContext, UpdateHook};
 use nsrl_agents::learner::Learner;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{int_in, real};
 use crate::error::Result;
-use crate::gradient::{Adapter, ChangeContext, GradientMethodDef, MethodOptions};
+use crate::gradient::{Adapter, GradientMethodDef, MethodOptions};
 use crate::method::{OracleMode, RunContext};
 use crate::methods::memory::StageMemory;
+use crate::methods::surgery::{Surgery, SurgeryAdapter, SurgeryRule};
 
 /// GEM's options (`[method.gem]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,15 +65,6 @@ impl MethodOptions for GemOptions {
     }
 }
 
-/// GEM's adapter.
-pub struct GemAdapter {
-    memory: StageMemory,
-    margin: f64,
-    projected: u64,
-    fallback: u64,
-    changes: u64,
-}
-
 /// What a GEM step did with one minibatch gradient.
 #[derive(Debug, Clone, PartialEq)]
 pub enum GemStep {
@@ -97,61 +88,43 @@ pub fn gem_step(g: &[f32], memories: &[&[f32]], margin: f64) -> Result<GemStep, 
     }
 }
 
+/// GEM's rule: project when a constraint is violated (`projected` counts
+/// the minibatches projected).
+pub struct GemRule {
+    margin: f64,
+    projected: u64,
+}
+
+impl SurgeryRule for GemRule {
+    const NAME: &'static str = "gem";
+    fn apply(&mut self, g: &[f32], memories: &[&[f32]]) -> Result<Surgery, AdapterError> {
+        Ok(match gem_step(g, memories, self.margin)? {
+            GemStep::Kept => Surgery::Kept,
+            GemStep::Projected(g) => {
+                self.projected += 1;
+                Surgery::Replaced(g)
+            }
+            GemStep::Fallback(why) => Surgery::Fallback(why),
+        })
+    }
+    fn counters(&self, out: &mut BTreeMap<String, u64>) {
+        out.insert("projected".to_string(), self.projected);
+    }
+}
+
+/// GEM's adapter.
+pub type GemAdapter = SurgeryAdapter<GemRule>;
+
 impl GemAdapter {
     /// An adapter with no memory yet.
     pub fn new(o: &GemOptions, seed: u64) -> Self {
-        Self {
-            memory: StageMemory::new(o.memory_size, seed, 78),
-            margin: o.margin,
-            projected: 0,
-            fallback: 0,
-            changes: 0,
-        }
-    }
-}
-
-impl UpdateHook for GemAdapter {
-    fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> nsrl_agents::Result<()> {
-        if self.memory.is_empty() {
-            return Ok(());
-        }
-        let grads = self.memory.gradients(ctx)?;
-        let refs: Vec<&[f32]> = grads.iter().map(|g| g.as_slice()).collect();
-        match gem_step(ctx.grad, &refs, self.margin)
-            .map_err(|e| nsrl_agents::AgentError::Hook(e.to_string()))?
-        {
-            GemStep::Kept => {}
-            GemStep::Projected(g) => {
-                self.projected += 1;
-                ctx.grad.copy_from_slice(&g);
-            }
-            GemStep::Fallback(why) => {
-                if self.fallback == 0 {
-                    tracing::warn!(
-                        "gem: {why} at optimizer step {}; this minibatch keeps its own gradient (counted as `fallback`)",
-                        ctx.step
-                    );
-                }
-                self.fallback += 1;
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Adapter for GemAdapter {
-    fn on_change(&mut self, _: &mut dyn Learner, ctx: &ChangeContext<'_>) -> Result<()> {
-        self.memory.store(ctx);
-        self.changes += 1;
-        Ok(())
-    }
-
-    fn counters(&self) -> BTreeMap<String, u64> {
-        BTreeMap::from([
-            ("changes".to_string(), self.changes),
-            ("projected".to_string(), self.projected),
-            ("fallback".to_string(), self.fallback),
-        ])
+        SurgeryAdapter::with_rule(
+            StageMemory::new(o.memory_size, seed, 78),
+            GemRule {
+                margin: o.margin,
+                projected: 0,
+            },
+        )
     }
 }
 

@@ -23,7 +23,6 @@ use std::collections::BTreeMap;
 
 use nsrl_agents::adapters::pcgrad::pcgrad_project;
 use nsrl_agents::adapters::AdapterError;
-use nsrl_agents::hook::{GradContext, UpdateHook};
 use nsrl_agents::learner::Learner;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -31,9 +30,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::memory::StageMemory;
+use super::surgery::{Surgery, SurgeryAdapter, SurgeryRule};
 use crate::config::int_in;
 use crate::error::Result;
-use crate::gradient::{Adapter, ChangeContext, GradientMethodDef, MethodOptions};
+use crate::gradient::{Adapter, GradientMethodDef, MethodOptions};
 use crate::method::{OracleMode, RunContext};
 
 /// PCGrad's options (`[method.pcgrad]`).
@@ -91,79 +91,53 @@ pub fn pcgrad_step(
     }
 }
 
-/// PCGrad's adapter.
-pub struct PcgradAdapter {
-    memory: StageMemory,
+/// PCGrad's rule: project off the conflicting memories, visited in a
+/// random order (`projected` counts the minibatches projected,
+/// `projections` the projections made).
+pub struct PcgradRule {
     /// Draws the order in which the memories are visited.
     rng: ChaCha8Rng,
     projected: u64,
     projections: u64,
-    fallback: u64,
-    changes: u64,
 }
+
+impl SurgeryRule for PcgradRule {
+    const NAME: &'static str = "pcgrad";
+    fn apply(&mut self, g: &[f32], memories: &[&[f32]]) -> Result<Surgery, AdapterError> {
+        let mut order: Vec<usize> = (0..memories.len()).collect();
+        order.shuffle(&mut self.rng);
+        Ok(match pcgrad_step(g, memories, &order)? {
+            PcgradStep::Kept => Surgery::Kept,
+            PcgradStep::Projected(g, n) => {
+                self.projected += 1;
+                self.projections += n as u64;
+                Surgery::Replaced(g)
+            }
+            PcgradStep::Fallback(why) => Surgery::Fallback(why),
+        })
+    }
+    fn counters(&self, out: &mut BTreeMap<String, u64>) {
+        out.insert("projected".to_string(), self.projected);
+        out.insert("projections".to_string(), self.projections);
+    }
+}
+
+/// PCGrad's adapter.
+pub type PcgradAdapter = SurgeryAdapter<PcgradRule>;
 
 impl PcgradAdapter {
     /// An adapter with no memory yet.
     pub fn new(o: &PcgradOptions, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(80);
-        Self {
-            memory: StageMemory::new(o.memory_size, seed, 79),
-            rng,
-            projected: 0,
-            projections: 0,
-            fallback: 0,
-            changes: 0,
-        }
-    }
-}
-
-impl UpdateHook for PcgradAdapter {
-    fn on_gradient(&mut self, ctx: &mut GradContext<'_>) -> nsrl_agents::Result<()> {
-        if self.memory.is_empty() {
-            return Ok(());
-        }
-        let grads = self.memory.gradients(ctx)?;
-        let refs: Vec<&[f32]> = grads.iter().map(|g| g.as_slice()).collect();
-        let mut order: Vec<usize> = (0..refs.len()).collect();
-        order.shuffle(&mut self.rng);
-        match pcgrad_step(ctx.grad, &refs, &order)
-            .map_err(|e| nsrl_agents::AgentError::Hook(e.to_string()))?
-        {
-            PcgradStep::Kept => {}
-            PcgradStep::Projected(g, n) => {
-                self.projected += 1;
-                self.projections += n as u64;
-                ctx.grad.copy_from_slice(&g);
-            }
-            PcgradStep::Fallback(why) => {
-                if self.fallback == 0 {
-                    tracing::warn!(
-                        "pcgrad: {why} at optimizer step {}; this minibatch keeps its own gradient (counted as `fallback`)",
-                        ctx.step
-                    );
-                }
-                self.fallback += 1;
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Adapter for PcgradAdapter {
-    fn on_change(&mut self, _: &mut dyn Learner, ctx: &ChangeContext<'_>) -> Result<()> {
-        self.memory.store(ctx);
-        self.changes += 1;
-        Ok(())
-    }
-
-    fn counters(&self) -> BTreeMap<String, u64> {
-        BTreeMap::from([
-            ("changes".to_string(), self.changes),
-            ("projected".to_string(), self.projected),
-            ("projections".to_string(), self.projections),
-            ("fallback".to_string(), self.fallback),
-        ])
+        SurgeryAdapter::with_rule(
+            StageMemory::new(o.memory_size, seed, 79),
+            PcgradRule {
+                rng,
+                projected: 0,
+                projections: 0,
+            },
+        )
     }
 }
 
