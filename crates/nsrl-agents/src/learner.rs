@@ -1,4 +1,4 @@
-//! The interface of a policy-gradient learner (PPO and TRPO; BGPG next) as
+//! The interface of a policy-gradient learner (PPO, TRPO and BGPG) as
 //! the generic gradient-method driver sees it: collect a rollout, update on
 //! it through an [`UpdateHook`], read, copy, restore or restart the flat
 //! parameters, and evaluate the learner's loss elsewhere
@@ -34,7 +34,7 @@ use crate::layout::{policy_change, LayerDelta, ParamLayout};
 use crate::loss::MinibatchLoss;
 use crate::rollout::Rollout;
 
-/// A policy-gradient learner (PPO and TRPO; BGPG next) as the generic
+/// A policy-gradient learner (PPO, TRPO, BGPG) as the generic
 /// gradient-method driver sees it.
 pub trait Learner: Send {
     /// Collects one rollout from `envs` (advantages computed).
@@ -66,6 +66,12 @@ pub trait Learner: Send {
     fn updates(&self) -> u64;
     /// The run's length, for learning-rate schedules.
     fn set_lr_horizon(&mut self, horizon: LrHorizon);
+    /// The behaviour-guided side of a learner that has one (BGPG: its
+    /// trajectory embeddings and BADA's repulsion term); `None` (the
+    /// default) for the others.
+    fn behaviour_guided(&mut self) -> Option<&mut dyn crate::bgpg::BehaviourGuided> {
+        None
+    }
 }
 
 /// An optimizer's state: its step count and its per-parameter moments

@@ -7,6 +7,9 @@
 //!   (`collect` → `update(hook)`) that the thesis's methods build on;
 //! * [`trpo`]: TRPO as sb3-contrib (natural-gradient step: analytic
 //!   Fisher-vector products, conjugate gradient, KL line search);
+//! * [`bgpg`]: Behaviour-Guided Policy Gradient (PPO's update with a
+//!   Wasserstein trust region on trajectory embeddings, as score shaping
+//!   from exact dual potentials) and the embeddings Φ;
 //! * [`learner`]: the [`Learner`] trait the generic gradient-method driver
 //!   runs (PPO implements it), with [`UpdateStats`] and the LR horizon;
 //! * [`loss`]: [`MinibatchLoss`], a learner's loss evaluated at any
@@ -28,6 +31,7 @@
 
 pub mod adam;
 pub mod adapters;
+pub mod bgpg;
 pub mod checkpoint;
 pub mod conv;
 pub mod error;

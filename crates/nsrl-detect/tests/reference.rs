@@ -132,6 +132,46 @@ fn wasserstein_matches_pot_emd2() {
     }
 }
 
+/// The dual potentials of the exact transport: their dual objective is
+/// POT's `ot.emd2` value (W₁, and W₂² with squared costs), and they are
+/// feasible (u_i + v_j ≤ c_ij) — so they are optimal duals, whichever of
+/// the optimal pairs the solver returns (POT's `ot.emd(log=True)` may
+/// return another).
+#[test]
+fn wasserstein_potentials_are_optimal_duals_of_pot_emd2() {
+    use nsrl_detect::stats::ot::wasserstein_potentials;
+    for c in data()["ot"].as_array().unwrap() {
+        let (x, y) = (rows(&c["x"]), rows(&c["y"]));
+        for (order, want) in [
+            (1, c["w1"].as_f64().unwrap()),
+            (2, c["w2"].as_f64().unwrap().powi(2)),
+        ] {
+            let p = wasserstein_potentials(&x, &y, order).unwrap();
+            let (n, m) = (x.len() as f64, y.len() as f64);
+            let dual = p.u.iter().sum::<f64>() / n + p.v.iter().sum::<f64>() / m;
+            assert!(
+                close(p.cost, want, 1e-9),
+                "order {order}: {} vs {want}",
+                p.cost
+            );
+            assert!(
+                close(dual, want, 1e-9),
+                "order {order}: dual {dual} vs {want}"
+            );
+            for (i, xi) in x.iter().enumerate() {
+                for (j, yj) in y.iter().enumerate() {
+                    let d2: f64 = xi.iter().zip(yj).map(|(a, b)| (a - b).powi(2)).sum();
+                    let cij = if order == 1 { d2.sqrt() } else { d2 };
+                    assert!(
+                        p.u[i] + p.v[j] <= cij + 1e-9 * (1.0 + cij),
+                        "infeasible dual"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn knn_kl_matches_ckdtree() {
     for c in data()["knn_kl"].as_array().unwrap() {

@@ -12,7 +12,8 @@ use crate::gradient::Gradient;
 use crate::method::{MethodDef, OracleMode};
 use crate::methods::darl::Mode;
 use crate::methods::{
-    cagrad, crl_unsup, darl, darl_plus, gem, odcp, pc, pcgrad, ppo, restart, trpo,
+    bada, bada_plus, bgpg, cagrad, crl_unsup, darl, darl_plus, gem, odcp, pc, pcgrad, ppo, restart,
+    trpo,
 };
 use crate::presets::{self, Preset};
 
@@ -70,6 +71,9 @@ impl Registry {
             .with(Gradient(restart::Restart))
             .with(Gradient(pc::Pc))
             .with(Gradient(trpo::Trpo))
+            .with(Gradient(bgpg::Bgpg))
+            .with(Gradient(bada::Bada))
+            .with(Gradient(bada_plus::BadaPlus))
     }
 
     /// This registry with one more method (replacing one of the same name).

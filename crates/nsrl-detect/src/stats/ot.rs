@@ -156,6 +156,41 @@ pub fn transport_cost(cost: &[f64], n: usize, m: usize) -> f64 {
     if n == m {
         return assignment_cost(cost, n) / n as f64;
     }
+    transport(cost, n, m).map_or(f64::NAN, |t| t.cost)
+}
+
+/// An optimal transport's cost and a pair of optimal dual (Kantorovich)
+/// potentials.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Potentials {
+    /// The optimal cost Σ π_ij c_ij (W₁, or W₂² for squared distances).
+    pub cost: f64,
+    /// One potential per source: u_i + v_j ≤ c_ij for all i, j, with
+    /// equality where the optimal plan moves mass, so that
+    /// Σ_i u_i / n + Σ_j v_j / m = `cost` (strong duality). u_i is the
+    /// derivative of the cost in the mass of source i (up to a constant
+    /// shared by all sources): what BGPG's score shaping needs.
+    pub u: Vec<f64>,
+    /// One potential per sink.
+    pub v: Vec<f64>,
+}
+
+/// The optimal transport between uniform weights (as [`transport_cost`])
+/// with optimal dual potentials, by successive shortest paths for any
+/// sizes: the node potentials that keep Dijkstra's reduced costs
+/// non-negative are the LP's dual variables at the optimum. `None` when
+/// the matrix is not n × m, has a non-finite entry, or n or m is 0.
+pub fn transport_potentials(cost: &[f64], n: usize, m: usize) -> Option<Potentials> {
+    if n == 0 || m == 0 || !valid_costs(cost, n, m) {
+        return None;
+    }
+    transport(cost, n, m)
+}
+
+/// Successive shortest paths with Dijkstra and node potentials on the
+/// transportation problem with integer supplies m/g and demands n/g
+/// (g = gcd(n, m)); entries already checked finite.
+fn transport(cost: &[f64], n: usize, m: usize) -> Option<Potentials> {
     let g = gcd(n, m);
     let (sa, sb) = ((m / g) as u64, (n / g) as u64);
     let total = (n / g * m) as u64; // = lcm(n, m)
@@ -202,7 +237,7 @@ pub fn transport_cost(cost: &[f64], n: usize, m: usize) -> f64 {
             }
             if bi == NONE {
                 // The problem is always feasible with finite costs.
-                return f64::NAN;
+                return None;
             }
             if is_row {
                 let i = bi;
@@ -278,13 +313,57 @@ pub fn transport_cost(cost: &[f64], n: usize, m: usize) -> f64 {
             c += *f as f64 * cij;
         }
     }
-    c / total as f64
+    // Reduced costs c_ij + pr_i − pc_j ≥ 0, zero on arcs with flow:
+    // u = −pr, v = pc are optimal duals (shifted so that min v = 0).
+    let shift = pc.iter().copied().fold(f64::INFINITY, f64::min);
+    Some(Potentials {
+        cost: c / total as f64,
+        u: pr.iter().map(|p| shift - p).collect(),
+        v: pc.iter().map(|p| p - shift).collect(),
+    })
 }
 
 /// W_p between point sets `x` and `y` (rows; any sizes ≥ 1; same
 /// dimension; finite values), p = 1 or 2.
 pub fn wasserstein(x: &[Vec<f64>], y: &[Vec<f64>], order: u32) -> Result<f64> {
     Ok(wasserstein_test(x, y, order, 0, 0, None)?.statistic)
+}
+
+/// The exact transport between point sets `x` (sources) and `y` (sinks),
+/// uniform weights, cost ‖x − y‖ (`order` 1: the cost is W₁, the
+/// potentials are Kantorovich–Rubinstein's) or ‖x − y‖² (`order` 2: the
+/// cost is W₂²), with optimal dual potentials in the units of the inputs.
+/// The points are scaled into [−1, 1] for the solve as in [`wasserstein`].
+pub fn wasserstein_potentials(x: &[Vec<f64>], y: &[Vec<f64>], order: u32) -> Result<Potentials> {
+    if order != 1 && order != 2 {
+        return Err(bad("order", order, "1 or 2"));
+    }
+    check_pair("wasserstein", x, y, 1)?;
+    let raw = crate::util::pooled(x, y);
+    crate::limits::check_pooled("wasserstein", raw.len(), crate::limits::MAX_OT_ROWS)?;
+    let s = crate::limits::max_abs(&raw);
+    let pooled = crate::limits::scaled(&raw, s);
+    let (n, m) = (x.len(), y.len());
+    let mut cost = Vec::with_capacity(n * m);
+    for a in &pooled[..n] {
+        for b in &pooled[n..] {
+            let d2 = sq_dist(a, b);
+            cost.push(if order == 1 { d2.sqrt() } else { d2 });
+        }
+    }
+    let p = transport_potentials(&cost, n, m)
+        .ok_or_else(|| bad("wasserstein", "a degenerate transport", "finite points"))?;
+    let scale = if s > 0.0 { s.powi(order as i32) } else { 1.0 };
+    let back = |v: Vec<f64>| -> Result<Vec<f64>> {
+        v.into_iter()
+            .map(|a| crate::limits::finite("wasserstein", a * scale))
+            .collect()
+    };
+    Ok(Potentials {
+        cost: crate::limits::finite("wasserstein", p.cost * scale)?,
+        u: back(p.u)?,
+        v: back(p.v)?,
+    })
 }
 
 /// W_p with a permutation p-value over `permutations` relabellings (0 =
@@ -411,6 +490,23 @@ mod tests {
         assert!(assignment_cost(&[f64::INFINITY, 0.0, 0.0, f64::NAN], 2).is_nan());
         assert!(transport_cost(&[f64::INFINITY, 0.0], 1, 2).is_nan());
         assert!(transport_cost(&[1.0], 2, 3).is_nan());
+    }
+
+    /// Two sources {0, 2} and one sink {1} on a line: each source moves
+    /// its mass ½ a distance 1, W₁ = 1; duals u_i + v ≤ |x_i − 1| = 1 with
+    /// equality on both arcs, and ½(u_0 + u_1) + v = 1.
+    #[test]
+    fn potentials_satisfy_duality_by_hand() {
+        let p = wasserstein_potentials(&[vec![0.0], vec![2.0]], &[vec![1.0]], 1).unwrap();
+        assert!((p.cost - 1.0).abs() < 1e-12);
+        let dual = (p.u[0] + p.u[1]) / 2.0 + p.v[0];
+        assert!((dual - 1.0).abs() < 1e-12, "{p:?}");
+        assert!((p.u[0] + p.v[0] - 1.0).abs() < 1e-12);
+        // Squared cost: W₂² = 1 too; scaled points (×10) scale the duals by 100.
+        let q = wasserstein_potentials(&[vec![0.0], vec![20.0]], &[vec![10.0]], 2).unwrap();
+        assert!((q.cost - 100.0).abs() < 1e-9, "{q:?}");
+        assert!(transport_potentials(&[f64::NAN], 1, 1).is_none());
+        assert!(wasserstein_potentials(&[vec![0.0]], &[vec![1.0]], 3).is_err());
     }
 
     #[test]

@@ -14,12 +14,18 @@
 //! | [`restart`] (`restart-oracle`) | true change points | restart |
 //! | [`pc`] | none (continual learning) | Policy Consolidation: a cascade of hidden policies tied by KL |
 //! | [`trpo`] | none | none (the TRPO learner, `[method.trpo]`; Chapter 4's baseline) |
+//! | [`bgpg`] | none | none (the BGPG learner, `[method.bgpg]`; Chapter 4's baseline) |
+//! | [`bada`] | behaviour W₁ permutation test (Alg. 2) | BGPG with repulsion δ·W(P_θ, P_pre) (Eq. 4.9) |
+//! | [`bada_plus`] | darl-plus's dynamics-residual detector | as `bada` |
 //!
 //! Any method with a detector also runs in **oracle mode** with the suffix
 //! `-oracle` (`darl-oracle`, `crl-unsup-oracle`, ...): the detector is
 //! bypassed and a change is declared at every true change point. They are
 //! registered in [`crate::registry::Registry::builtin`].
 
+pub mod bada;
+pub mod bada_plus;
+pub mod bgpg;
 pub mod cagrad;
 pub mod crl_unsup;
 pub mod darl;

@@ -11,6 +11,8 @@ pub enum BenchCmd {
     Env(super::env::BenchArgs),
     /// PPO training speed on CartPole (sb3 and cleanrl presets).
     Ppo(super::train::BenchArgs),
+    /// PPO's, TRPO's and BGPG's update cost at the same batch on CartPole.
+    Learners(super::learners::BenchArgs),
     /// Statistics and detectors at the sizes the thesis uses.
     Detect(super::detect::BenchArgs),
     /// Convolution forward + backward + Adam step timings.
@@ -24,6 +26,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
     match cmd {
         BenchCmd::Env(a) => super::env::bench(a),
         BenchCmd::Ppo(a) => super::train::bench(a),
+        BenchCmd::Learners(a) => super::learners::bench(a),
         BenchCmd::Detect(a) => super::detect::bench(a),
         BenchCmd::Conv(a) => super::conv::bench(a),
         BenchCmd::Baseline(a) => super::baseline::bench(a),

@@ -18,6 +18,7 @@ pub mod conv;
 pub mod detect;
 pub mod env;
 pub mod eval;
+pub mod learners;
 pub mod run;
 pub mod run_task;
 pub mod stat;
