@@ -324,6 +324,23 @@ pub fn real(field: &str, v: f64, ok: bool, allowed: &str) -> Result<()> {
     Ok(())
 }
 
+/// A permutation test's options in `[method.<key>]`: `alpha` in (0, 1),
+/// `permutations` in 10..=100 000.
+pub fn check_test(key: &str, alpha: f64, permutations: usize) -> Result<()> {
+    real(
+        &format!("method.{key}.alpha"),
+        alpha,
+        alpha > 0.0 && alpha < 1.0,
+        "(0, 1)",
+    )?;
+    int_in(
+        &format!("method.{key}.permutations"),
+        permutations,
+        10,
+        100_000,
+    )
+}
+
 impl ExperimentConfig {
     /// A new experiment with the defaults: no overrides, the `thesis` PPO
     /// preset, tolerance 25 episodes, seeds from 0.

@@ -39,7 +39,7 @@ use nsrl_agents::bgpg::BgpgConfig;
 use nsrl_agents::learner::Learner;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{int_in, real};
+use crate::config::{check_test, int_in, real};
 use crate::error::Result;
 use crate::gradient::{Adapter, ChangeDetector, GradientMethodDef, MethodOptions};
 use crate::method::RunContext;
@@ -81,19 +81,7 @@ impl Default for BadaOptions {
 
 impl MethodOptions for BadaOptions {
     fn check(&self, key: &str) -> Result<()> {
-        let a = self.alpha;
-        real(
-            &format!("method.{key}.alpha"),
-            a,
-            a > 0.0 && a < 1.0,
-            "(0, 1)",
-        )?;
-        int_in(
-            &format!("method.{key}.permutations"),
-            self.permutations,
-            10,
-            100_000,
-        )?;
+        check_test(key, self.alpha, self.permutations)?;
         int_in(
             &format!("method.{key}.refractory_windows"),
             self.refractory_windows,
@@ -106,16 +94,22 @@ impl MethodOptions for BadaOptions {
             1,
             10_000,
         )?;
-        if let Some(d) = self.delta {
-            real(
-                &format!("method.{key}.delta"),
-                d,
-                d.is_finite() && (0.0..=100.0).contains(&d),
-                "0 … 100 (or absent: the measured W)",
-            )?;
-        }
-        check_bgpg(&self.bgpg, &format!("method.{key}.bgpg"))
+        check_repulsion(key, self.delta, &self.bgpg)
     }
+}
+
+/// BADA's learner options in `[method.<key>]`: a fixed `delta` in 0 … 100
+/// if given, and the `bgpg` table.
+pub fn check_repulsion(key: &str, delta: Option<f64>, bgpg: &BgpgConfig) -> Result<()> {
+    if let Some(d) = delta {
+        real(
+            &format!("method.{key}.delta"),
+            d,
+            d.is_finite() && (0.0..=100.0).contains(&d),
+            "0 … 100 (or absent: the measured W)",
+        )?;
+    }
+    check_bgpg(bgpg, &format!("method.{key}.bgpg"))
 }
 
 /// The `bada` method (and `bada-oracle`).

@@ -17,12 +17,12 @@ use nsrl_agents::learner::Learner;
 use nsrl_detect::detectors::dynamics_residual::DynamicsResidualConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::config::real;
 use crate::error::{ExperimentError, Result};
 use crate::gradient::{Adapter, ChangeDetector, GradientMethodDef, MethodOptions};
 use crate::method::RunContext;
 use crate::methods::bada::adapter::BadaAdapter;
-use crate::methods::bgpg::{bgpg_learner, check_bgpg};
+use crate::methods::bada::check_repulsion;
+use crate::methods::bgpg::bgpg_learner;
 use crate::methods::darl_plus::{DarlPlusDetector, DarlPlusOptions};
 
 /// The largest observation the residual detector takes here (CartPole 4,
@@ -80,15 +80,7 @@ impl BadaPlusOptions {
 impl MethodOptions for BadaPlusOptions {
     fn check(&self, key: &str) -> Result<()> {
         self.detector_options().check(key)?;
-        if let Some(d) = self.delta {
-            real(
-                &format!("method.{key}.delta"),
-                d,
-                d.is_finite() && (0.0..=100.0).contains(&d),
-                "0 … 100 (or absent: the measured W)",
-            )?;
-        }
-        check_bgpg(&self.bgpg, &format!("method.{key}.bgpg"))
+        check_repulsion(key, self.delta, &self.bgpg)
     }
 }
 

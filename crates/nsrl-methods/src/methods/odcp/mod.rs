@@ -9,7 +9,7 @@ use nsrl_agents::learner::Learner;
 use nsrl_detect::detectors::odcp::{Odcp as OdcpTest, OdcpConfig};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{int_in, real, ExperimentConfig};
+use crate::config::{check_test, int_in, ExperimentConfig};
 use crate::error::Result;
 use crate::gradient::{
     det_err, Adapter, ChangeDetector, Evidence, GradientMethodDef, MethodOptions,
@@ -43,19 +43,7 @@ impl Default for OdcpOptions {
 
 impl MethodOptions for OdcpOptions {
     fn check(&self, key: &str) -> Result<()> {
-        let a = self.alpha;
-        real(
-            &format!("method.{key}.alpha"),
-            a,
-            a > 0.0 && a < 1.0,
-            "(0, 1)",
-        )?;
-        int_in(
-            &format!("method.{key}.permutations"),
-            self.permutations,
-            10,
-            100_000,
-        )?;
+        check_test(key, self.alpha, self.permutations)?;
         int_in(
             &format!("method.{key}.refractory_episodes"),
             self.refractory_episodes,
