@@ -254,6 +254,7 @@ PLUGINS = {"MiniGrid-": "minigrid", "BabyAI-": "minigrid", "Vizdoom": "vizdoom.g
 
 # Import names whose pip package is named differently.
 PIP_NAMES = {"Box2D": "box2d==2.3.10", "minigrid": "minigrid==3.3.0", "vizdoom": "vizdoom==1.3.2",
+             "omg": "omgifol==0.5.1",
              "pygame": "pygame-ce", "gymnasium": "gymnasium==1.2.2", "numpy": "numpy"}
 
 

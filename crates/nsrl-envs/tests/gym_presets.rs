@@ -182,6 +182,50 @@ fn vizdoom_ns_scenario_and_light_change_at_episodes_2500_and_5000() {
     assert_eq!(rgb.observation_space().shape(), vec![64, 80, 3]);
 }
 
+/// Chapter 4's scenarios: each stage's first observation is what the
+/// Gymnasium env made directly with that stage's variant shows, the action
+/// spaces are the scenarios' buttons, and the new rooms and the second
+/// map look different from the first.
+#[test]
+fn vizdoom_chapter4_scenarios_change_at_episodes_500_and_1000() {
+    if !python_has("vizdoom") || !python_has("omg") {
+        return;
+    }
+    for (id, task, buttons, light2) in [
+        ("vizdoom-health-ns", "health", 3, false),
+        ("vizdoom-corridor-ns", "corridor", 7, false),
+        ("vizdoom-defend-ns", "defend", 3, true),
+    ] {
+        let mut env = gym::make(id, 0).unwrap().unwrap();
+        assert_eq!(env.change_points(), vec![500, 1000], "{id}");
+        assert_eq!(
+            env.action_space(),
+            &nsrl_envs::Space::Discrete {
+                n: buttons,
+                start: 0
+            },
+            "{id}"
+        );
+        let first = first_obs_of(env.as_mut(), Some(3), &[499, 500, 1000]);
+        let third = if light2 {
+            format!("nsrl_gym/VizdoomNS-v0?task={task}&scenario=1&light=0.5")
+        } else {
+            format!("nsrl_gym/VizdoomNS-v0?task={task}&scenario=2")
+        };
+        for (e, spec) in [
+            (499, format!("nsrl_gym/VizdoomNS-v0?task={task}&scenario=0")),
+            (500, format!("nsrl_gym/VizdoomNS-v0?task={task}&scenario=1")),
+            (1000, third),
+        ] {
+            assert_eq!(first[&e], direct(&spec).reset(Some(3)).unwrap().0, "{spec}");
+        }
+        if task != "corridor" {
+            // The removed enemies of deadly_corridor may be out of view at the start.
+            assert_ne!(first[&499], first[&500], "{id}");
+        }
+    }
+}
+
 #[test]
 fn vector_env_applies_a_schedule_per_sub_env_like_the_scheduled_env() {
     let schedule = Schedule::episodes(

@@ -41,7 +41,7 @@
 //!   as JSON where they parse); `gym:module:Id` imports `module` first
 //!   (Gymnasium's own syntax); ids starting with `MiniGrid-`, `BabyAI-` or
 //!   `Vizdoom` import `minigrid` / `vizdoom` automatically.
-//! * [`presets`]: `lunarlander-ns`, `minigrid-ns`, `vizdoom-ns`.
+//! * [`presets`]: `lunarlander-ns`, `minigrid-ns`, `vizdoom-ns` and Chapter 4's `vizdoom-health-ns`, `-corridor-ns`, `-defend-ns`.
 //! * [`bench()`]: the bridge's steps per second against the pure Python loop
 //!   (`nsrl bench env --env gym:CartPole-v1`).
 //!

@@ -11,9 +11,17 @@
 //! | `lunarlander-ns` | `LunarLander-v3` | wind level 0 → 0.25 → 0.5: `enable_wind` off, then on with `wind_power = 20·level` = 5, 10 (turbulence stays Gymnasium's 1.5) | episodes 500, 1000 of 1500 |
 //! | `minigrid-ns` | `nsrl_gym/MiniGridNS-v0` (8×8 room, `python/nsrl_gym/minigrid_ns.py`) | obstacle `layout` 0 → 1 → 2 | episodes 15000, 30000 of 45000 |
 //! | `vizdoom-ns` | `nsrl_gym/VizdoomNS-v0` (basic, frame skip 12, 64×80 grey, `python/nsrl_gym/vizdoom_ns.py`) | `simpler_basic` → `basic` (darker, other textures) → `basic` at light level 0.5 | episodes 2500, 5000 of 7500 |
+//! | `vizdoom-health-ns` | the same, `task=health` (`health_gathering`) | new rooms: walls and medkit sprite changed twice (scenario 0 → 1 → 2) | episodes 500, 1000 of 1500 |
+//! | `vizdoom-corridor-ns` | `task=corridor` (`deadly_corridor`, 7 actions) | 6 → 5 → 4 enemies | episodes 500, 1000 of 1500 |
+//! | `vizdoom-defend-ns` | `task=defend` | `defend_the_line` → `defend_the_center` → the centre at light level 0.5 | episodes 500, 1000 of 1500 |
 //!
 //! The VizDoom change points are the thesis's Ch. 3 figures' (Figs. 3.5,
-//! 3.6: "changes at episode {2500, 5000}").
+//! 3.6: "changes at episode {2500, 5000}"). Chapter 4 states neither its
+//! budget nor its change points; its scenarios (§4.4.1, with Ch. 5's
+//! "from 6 to 5 and 4" enemies and darker `defend_the_center`) take
+//! Chapter 3's CartPole/LunarLander schedule: 1500 episodes, changes at
+//! 500 and 1000. The edited maps are made by `omgifol` (the module docs of
+//! `vizdoom_ns.py` say what changes).
 
 use crate::env::EnvError;
 use crate::schedule::{Schedule, Stage};
@@ -21,7 +29,7 @@ use crate::schedule::{Schedule, Stage};
 use super::config::GymConfig;
 
 /// The preset ids with a one-line description each.
-pub const PRESETS: [(&str, &str); 3] = [
+pub const PRESETS: [(&str, &str); 6] = [
     (
         "lunarlander-ns",
         "LunarLander-v3 (bridged), wind level 0 -> 0.25 -> 0.5 (wind_power = 20*level) at episodes 500, 1000 of 1500",
@@ -33,6 +41,18 @@ pub const PRESETS: [(&str, &str); 3] = [
     (
         "vizdoom-ns",
         "ViZDoom basic (bridged, frame skip 12, 64x80 grey): simpler_basic -> basic -> basic at light 0.5, episodes 2500, 5000 of 7500",
+    ),
+    (
+        "vizdoom-health-ns",
+        "ViZDoom health_gathering (bridged): walls and medkit look changed twice (new rooms; maps edited with omgifol), episodes 500, 1000 of 1500",
+    ),
+    (
+        "vizdoom-corridor-ns",
+        "ViZDoom deadly_corridor (bridged, 7 actions): 6 -> 5 -> 4 enemies (map edited with omgifol), episodes 500, 1000 of 1500",
+    ),
+    (
+        "vizdoom-defend-ns",
+        "ViZDoom defend_the_line -> defend_the_center -> defend_the_center at light 0.5 (bridged), episodes 500, 1000 of 1500",
     ),
 ];
 
@@ -76,11 +96,34 @@ pub fn preset(id: &str) -> Result<Option<(GymConfig, Schedule)>, EnvError> {
             vec![2500, 5000],
             7500,
         ),
+        "vizdoom-health-ns" | "vizdoom-corridor-ns" => (
+            if name == "vizdoom-health-ns" {
+                "nsrl_gym/VizdoomNS-v0?task=health"
+            } else {
+                "nsrl_gym/VizdoomNS-v0?task=corridor"
+            },
+            (0..3)
+                .map(|k| Stage::new(&[("scenario", k as f64), ("light", 1.0)]))
+                .collect(),
+            vec![500, 1000],
+            1500,
+        ),
+        "vizdoom-defend-ns" => (
+            "nsrl_gym/VizdoomNS-v0?task=defend",
+            vec![
+                Stage::new(&[("scenario", 0.0), ("light", 1.0)]),
+                Stage::new(&[("scenario", 1.0), ("light", 1.0)]),
+                Stage::new(&[("scenario", 1.0), ("light", 0.5)]),
+            ],
+            vec![500, 1000],
+            1500,
+        ),
         _ => return Ok(None),
     };
-    let spec = match query {
-        Some(q) => format!("{gym_id}?{q}"),
-        None => gym_id.to_string(),
+    let spec = match (query, gym_id.contains('?')) {
+        (Some(q), true) => format!("{gym_id}&{q}"),
+        (Some(q), false) => format!("{gym_id}?{q}"),
+        (None, _) => gym_id.to_string(),
     };
     let cfg = GymConfig::parse(&spec)?;
     Ok(Some((
@@ -110,6 +153,10 @@ mod tests {
         for (id, _) in PRESETS {
             preset(id).unwrap().unwrap().1.check().unwrap();
         }
+        let (cfg, s) = preset("vizdoom-corridor-ns?grey=false").unwrap().unwrap();
+        assert_eq!(cfg.kwargs["task"], serde_json::Value::String("corridor".into()));
+        assert_eq!(cfg.kwargs["grey"], serde_json::Value::Bool(false));
+        assert_eq!(s.change_points, vec![500, 1000]);
         assert!(preset("cartpole").unwrap().is_none());
     }
 }
