@@ -30,7 +30,7 @@
 
 use std::collections::BTreeMap;
 
-use nsrl_agents::policy::Activation;
+use nsrl_agents::policy::{Activation, EncoderKind};
 use nsrl_agents::ppo::{GradEngine, PpoConfig};
 use nsrl_envs::EnvOverrides;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
@@ -152,6 +152,16 @@ pub struct PpoSection {
     /// Override: orthogonal initialisation.
     #[serde(default)]
     pub ortho_init: Option<bool>,
+    /// Override: image encoder (`none`, or `thesis`: the thesis's 4-conv
+    /// 3×3×16 encoder in front of the MLPs, for pixel environments).
+    #[serde(default)]
+    pub encoder: Option<EncoderKind>,
+    /// Override: the encoder's output features (64 by default).
+    #[serde(default)]
+    pub encoder_features: Option<usize>,
+    /// Override: rewards × this for learning (returns reported unscaled).
+    #[serde(default)]
+    pub reward_scale: Option<f64>,
 }
 
 fn default_preset() -> String {
@@ -182,6 +192,9 @@ impl Default for PpoSection {
             hidden_sizes: None,
             activation: None,
             ortho_init: None,
+            encoder: None,
+            encoder_features: None,
+            reward_scale: None,
         }
     }
 }
@@ -216,7 +229,8 @@ impl PpoSection {
             max_grad_norm,
             target_kl,
             adam_eps,
-            grad_engine
+            grad_engine,
+            reward_scale
         );
         if let Some(v) = &self.hidden_sizes {
             c.net.hidden_sizes = v.clone();
@@ -226,6 +240,12 @@ impl PpoSection {
         }
         if let Some(v) = self.ortho_init {
             c.net.ortho_init = v;
+        }
+        if let Some(v) = self.encoder {
+            c.net.encoder = v;
+        }
+        if let Some(v) = self.encoder_features {
+            c.net.encoder_features = v;
         }
         c.check()
             .map_err(|e| ExperimentError::Invalid(e.to_string()))?;
@@ -501,6 +521,20 @@ mod tests {
         assert!(e.to_string().contains("ppo.gamma"), "{e}");
         let e = ExperimentConfig::from_toml(&format!("{good}[ppo]\ngama = 0.9\n")).unwrap_err();
         assert!(e.to_string().contains("unknown field `gama`"), "{e}");
+        // The pixel settings: the thesis encoder, its width, a reward scale.
+        let t = format!(
+            "{good}[ppo]\nencoder = \"thesis\"\nencoder_features = 32\nreward_scale = 0.01\n"
+        );
+        let p = ExperimentConfig::from_toml(&t)
+            .unwrap()
+            .ppo
+            .resolve()
+            .unwrap();
+        assert_eq!(p.net.encoder, EncoderKind::Thesis);
+        assert_eq!((p.net.encoder_features, p.reward_scale), (32, 0.01));
+        let e =
+            ExperimentConfig::from_toml(&format!("{good}[ppo]\nreward_scale = 0.0\n")).unwrap_err();
+        assert!(e.to_string().contains("ppo.reward_scale"), "{e}");
     }
 
     #[test]

@@ -13,7 +13,7 @@ use crate::method::{MethodDef, OracleMode};
 use crate::methods::darl::Mode;
 use crate::methods::{
     bada, bada_plus, bgpg, cagrad, crl_unsup, darl, darl_plus, gem, odcp, pc, pcgrad, ppo, restart,
-    trpo,
+    trpo, two_sample,
 };
 use crate::presets::{self, Preset};
 
@@ -74,6 +74,8 @@ impl Registry {
             .with(Gradient(bgpg::Bgpg))
             .with(Gradient(bada::Bada))
             .with(Gradient(bada_plus::BadaPlus))
+            .with(Gradient(two_sample::TwoSample(bada::WindowTest::Kl)))
+            .with(Gradient(two_sample::TwoSample(bada::WindowTest::Wmmd)))
     }
 
     /// This registry with one more method (replacing one of the same name).

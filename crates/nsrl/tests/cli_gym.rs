@@ -315,3 +315,45 @@ fn bridged_training_with_two_workers_is_deterministic() {
     assert!(a.lines().count() > 20, "too few episodes logged:\n{a}");
     assert_eq!(a, run("b"));
 }
+
+/// `bada-plus` on pixels: its detector reads 16 features per frame from the
+/// fixed encoder, logs those encoded transitions when asked, and
+/// `nsrl detect --detector dynamics-residual` reads the log as written.
+#[test]
+fn bada_plus_on_pixels_logs_encoded_transitions_for_nsrl_detect() {
+    if !python_has("vizdoom") {
+        return;
+    }
+    let d = std::env::temp_dir().join(format!("nsrl-cli-gym-{}-badaplus", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("exp.toml");
+    std::fs::write(
+        &f,
+        "name = \"bp\"\nenv = \"vizdoom-basic-ns\"\nepisodes = 12\nseeds = 1\nmethods = [\"bada-plus\"]\nbudget_cut = true\n\
+         [ppo]\nencoder = \"thesis\"\nreward_scale = 0.01\n[method.bada-plus]\nlog_transitions = true\n",
+    )
+    .unwrap();
+    let out = d.join("out");
+    let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = out
+        .join("vizdoom-basic-ns__bada-plus__0")
+        .join("transitions.csv");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    // episode, s0..s15, a0, next_s0..next_s15
+    assert_eq!(header.len(), 1 + 16 + 1 + 16, "{header:?}");
+    assert!(text.lines().count() > 20);
+    let o = nsrl(&[
+        "detect",
+        "--detector",
+        "dynamics-residual",
+        "--set",
+        "state_dim=16,action_dim=3,action_encoding=one-hot",
+        "--input",
+        log.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -2,6 +2,13 @@
 //! [`ThesisEncoder`] whose candle variables mirror entries of the network's
 //! flat layout (named `encoder.*`), so the flat vector stays the one source
 //! of the parameters.
+//!
+//! Byte images (a `Box` with every bound 0 … 255, as Gymnasium's
+//! image spaces and ViZDoom's screens) are divided by 255 before the first
+//! convolution, as SB3's image policies do (`normalize_images`); without it
+//! the first layers' activations are in the hundreds and the initial policy
+//! is already nearly deterministic. Other boxes (nsrl's pixel CartPole is
+//! in [0, 1]) go in as they are.
 
 use candle_core::{DType, Device, Module, Tensor, Var};
 use nsrl_envs::Space;
@@ -22,6 +29,14 @@ pub(super) struct EncoderNet {
     hwc: (usize, usize, usize),
     /// Width of the encoder's output.
     features: usize,
+    /// Input scale: 1/255 for byte images, else 1.
+    scale: f64,
+}
+
+/// Whether `space` is a byte image: a box whose bounds are all 0 and 255.
+fn is_byte_image(space: &Space) -> bool {
+    matches!(space, Space::Box { low, high, .. }
+        if !low.is_empty() && low.iter().all(|&l| l == 0.0) && high.iter().all(|&h| h == 255.0))
 }
 
 impl Clone for EncoderNet {
@@ -41,6 +56,7 @@ impl Clone for EncoderNet {
             vars,
             hwc: self.hwc,
             features: self.features,
+            scale: self.scale,
         }
     }
 }
@@ -108,6 +124,11 @@ impl EncoderNet {
             vars,
             hwc,
             features,
+            scale: if is_byte_image(obs_space) {
+                1.0 / 255.0
+            } else {
+                1.0
+            },
         })
     }
 
@@ -126,10 +147,13 @@ impl EncoderNet {
     pub(super) fn forward(&self, obs: &Tensor, act: Activation) -> Result<Tensor> {
         let (h, w, c) = self.hwc;
         let b = obs.dim(0)?;
-        let x = obs
+        let mut x = obs
             .reshape((b, h, w, c))?
             .permute((0, 3, 1, 2))?
             .contiguous()?;
+        if self.scale != 1.0 {
+            x = (x * self.scale)?;
+        }
         Ok(act.apply(&self.enc.forward(&x)?)?)
     }
 

@@ -24,11 +24,13 @@
 mod action;
 mod config;
 mod encoder;
+mod fixed;
 #[cfg(test)]
 mod tests;
 
 pub use action::ActionKind;
 pub use config::{Activation, EncoderKind, NetConfig};
+pub use fixed::FixedEncoder;
 
 use candle_core::{DType, Device, Tensor, Var};
 use nsrl_envs::Space;

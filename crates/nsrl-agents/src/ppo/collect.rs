@@ -90,7 +90,8 @@ impl Ppo {
             let step = envs.step(&env_actions)?;
             self.env_steps += n as u64;
             for e in 0..n {
-                r.rewards.push(step.reward[e] as f32);
+                r.rewards
+                    .push((step.reward[e] * self.cfg.reward_scale) as f32);
                 r.terminated.push(step.terminated[e]);
                 r.truncated.push(step.truncated[e]);
                 r.stages.push(step.info[e].stage);

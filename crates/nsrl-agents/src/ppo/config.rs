@@ -51,8 +51,18 @@ pub struct PpoConfig {
     pub adam_eps: f64,
     /// How minibatch gradients are computed (`fused` or `candle`).
     pub grad_engine: GradEngine,
+    /// Rewards are multiplied by this before GAE and the critic's targets
+    /// (a fixed reward scale, for environments whose rewards are in the
+    /// hundreds, e.g. ViZDoom's; the episode returns reported are the
+    /// environment's own). In (0, 1e6]; 1 = as they come.
+    #[serde(default = "one")]
+    pub reward_scale: f64,
     /// Network shape and initialisation.
     pub net: NetConfig,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// How the PPO loss gradient is computed. Both give the same gradient up to
@@ -96,6 +106,7 @@ impl PpoConfig {
             target_kl: 0.0,
             adam_eps: 1e-5,
             grad_engine: GradEngine::Fused,
+            reward_scale: 1.0,
             net: NetConfig::default(),
         }
     }
@@ -191,6 +202,8 @@ impl PpoConfig {
         )?;
         let e = self.ent_coef;
         real("ent_coef", e, (0.0..=10.0).contains(&e), "[0, 10]")?;
+        let rs = self.reward_scale;
+        real("reward_scale", rs, rs > 0.0 && rs <= 1e6, "(0, 1e6]")?;
         let v = self.vf_coef;
         real("vf_coef", v, (0.0..=100.0).contains(&v), "[0, 100]")?;
         let g = self.max_grad_norm;

@@ -158,3 +158,32 @@ fn learner_trait_drives_ppo_bit_for_bit_like_the_inherent_calls() {
     assert_eq!(dynamic.params(), before.as_slice());
     assert!(dynamic.restore(&before[1..]).is_err());
 }
+
+/// `reward_scale` scales the rewards the learner trains on (CartPole's +1
+/// becomes 0.25) but not the episode returns it reports.
+#[test]
+fn reward_scale_scales_training_rewards_not_returns() {
+    use nsrl_envs::{SyncVectorEnv, VectorEnv};
+    let run = |scale: f64| {
+        let cfg = PpoConfig {
+            n_steps: 64,
+            reward_scale: scale,
+            ..PpoConfig::sb3()
+        };
+        let mut envs = SyncVectorEnv::make("cartpole", 1, 0).unwrap();
+        let (o, a) = (
+            envs.single_observation_space().clone(),
+            envs.single_action_space().clone(),
+        );
+        Ppo::new(cfg, &o, &a, 0)
+            .unwrap()
+            .collect(&mut envs)
+            .unwrap()
+    };
+    let (one, quarter) = (run(1.0), run(0.25));
+    assert!(one.rewards.iter().all(|&r| r == 1.0));
+    assert!(quarter.rewards.iter().all(|&r| r == 0.25));
+    assert!(!one.episodes.is_empty());
+    let rets = |r: &Rollout| r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>();
+    assert_eq!(rets(&one), rets(&quarter));
+}

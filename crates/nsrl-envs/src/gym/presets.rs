@@ -11,6 +11,7 @@
 //! | `lunarlander-ns` | `LunarLander-v3` | wind level 0 → 0.25 → 0.5: `enable_wind` off, then on with `wind_power = 20·level` = 5, 10 (turbulence stays Gymnasium's 1.5) | episodes 500, 1000 of 1500 |
 //! | `minigrid-ns` | `nsrl_gym/MiniGridNS-v0` (8×8 room, `python/nsrl_gym/minigrid_ns.py`) | obstacle `layout` 0 → 1 → 2 | episodes 15000, 30000 of 45000 |
 //! | `vizdoom-ns` | `nsrl_gym/VizdoomNS-v0` (basic, frame skip 12, 64×80 grey, `python/nsrl_gym/vizdoom_ns.py`) | `simpler_basic` → `basic` (darker, other textures) → `basic` at light level 0.5 | episodes 2500, 5000 of 7500 |
+//! | `vizdoom-basic-ns` | the same (`task=basic`) | as `vizdoom-ns` | episodes 500, 1000 of 1500 |
 //! | `vizdoom-health-ns` | the same, `task=health` (`health_gathering`) | new rooms: walls and medkit sprite changed twice (scenario 0 → 1 → 2) | episodes 500, 1000 of 1500 |
 //! | `vizdoom-corridor-ns` | `task=corridor` (`deadly_corridor`, 7 actions) | 6 → 5 → 4 enemies | episodes 500, 1000 of 1500 |
 //! | `vizdoom-defend-ns` | `task=defend` | `defend_the_line` → `defend_the_center` → the centre at light level 0.5 | episodes 500, 1000 of 1500 |
@@ -29,7 +30,7 @@ use crate::schedule::{Schedule, Stage};
 use super::config::GymConfig;
 
 /// The preset ids with a one-line description each.
-pub const PRESETS: [(&str, &str); 6] = [
+pub const PRESETS: [(&str, &str); 7] = [
     (
         "lunarlander-ns",
         "LunarLander-v3 (bridged), wind level 0 -> 0.25 -> 0.5 (wind_power = 20*level) at episodes 500, 1000 of 1500",
@@ -41,6 +42,10 @@ pub const PRESETS: [(&str, &str); 6] = [
     (
         "vizdoom-ns",
         "ViZDoom basic (bridged, frame skip 12, 64x80 grey): simpler_basic -> basic -> basic at light 0.5, episodes 2500, 5000 of 7500",
+    ),
+    (
+        "vizdoom-basic-ns",
+        "ViZDoom basic (bridged), Chapter 4's schedule: simpler_basic -> basic -> basic at light 0.5, episodes 500, 1000 of 1500",
     ),
     (
         "vizdoom-health-ns",
@@ -108,6 +113,16 @@ pub fn preset(id: &str) -> Result<Option<(GymConfig, Schedule)>, EnvError> {
             vec![500, 1000],
             1500,
         ),
+        "vizdoom-basic-ns" => (
+            "nsrl_gym/VizdoomNS-v0",
+            vec![
+                Stage::new(&[("scenario", 0.0), ("light", 1.0)]),
+                Stage::new(&[("scenario", 1.0), ("light", 1.0)]),
+                Stage::new(&[("scenario", 1.0), ("light", 0.5)]),
+            ],
+            vec![500, 1000],
+            1500,
+        ),
         "vizdoom-defend-ns" => (
             "nsrl_gym/VizdoomNS-v0?task=defend",
             vec![
@@ -154,7 +169,10 @@ mod tests {
             preset(id).unwrap().unwrap().1.check().unwrap();
         }
         let (cfg, s) = preset("vizdoom-corridor-ns?grey=false").unwrap().unwrap();
-        assert_eq!(cfg.kwargs["task"], serde_json::Value::String("corridor".into()));
+        assert_eq!(
+            cfg.kwargs["task"],
+            serde_json::Value::String("corridor".into())
+        );
         assert_eq!(cfg.kwargs["grey"], serde_json::Value::Bool(false));
         assert_eq!(s.change_points, vec![500, 1000]);
         assert!(preset("cartpole").unwrap().is_none());

@@ -16,7 +16,8 @@
 //! | [`trpo`] | none | none (the TRPO learner, `[method.trpo]`; Chapter 4's baseline) |
 //! | [`bgpg`] | none | none (the BGPG learner, `[method.bgpg]`; Chapter 4's baseline) |
 //! | [`bada`] | behaviour W₁ permutation test (Alg. 2) | BGPG with repulsion δ·W(P_θ, P_pre) (Eq. 4.9) |
-//! | [`bada_plus`] | darl-plus's dynamics-residual detector | as `bada` |
+//! | [`bada_plus`] | darl-plus's dynamics-residual detector (on a fixed random conv encoder's features for pixels) | as `bada` |
+//! | [`two_sample`] (`perm-kl`, `wmmd`) | k-NN KL / weighted MMD test on BADA's windows | restart |
 //!
 //! Any method with a detector also runs in **oracle mode** with the suffix
 //! `-oracle` (`darl-oracle`, `crl-unsup-oracle`, ...): the detector is
@@ -39,3 +40,4 @@ pub mod ppo;
 pub mod restart;
 pub mod surgery;
 pub mod trpo;
+pub mod two_sample;

@@ -32,6 +32,9 @@
 
 pub mod adapter;
 pub mod detector;
+pub mod presets;
+
+pub use detector::{BadaDetector, WindowSettings, WindowTest};
 #[cfg(test)]
 mod tests;
 
@@ -39,12 +42,13 @@ use nsrl_agents::bgpg::BgpgConfig;
 use nsrl_agents::learner::Learner;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_test, int_in, real};
+use crate::config::{check_test, int_in, real, ExperimentConfig};
 use crate::error::Result;
 use crate::gradient::{Adapter, ChangeDetector, GradientMethodDef, MethodOptions};
-use crate::method::RunContext;
+use crate::method::{RunContext, Thesis};
 use crate::methods::bgpg::{bgpg_learner, check_bgpg};
-use crate::presets::{base, Preset};
+use crate::presets::Preset;
+use crate::thesis::table4_col;
 
 /// BADA's options (`[method.bada]`, its learner in `[method.bada.bgpg]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,23 +83,41 @@ impl Default for BadaOptions {
     }
 }
 
+impl BadaOptions {
+    /// The detector's window settings.
+    pub fn window(&self) -> WindowSettings {
+        WindowSettings {
+            alpha: self.alpha,
+            permutations: self.permutations,
+            refractory_windows: self.refractory_windows,
+            min_episodes: self.min_episodes,
+        }
+    }
+}
+
 impl MethodOptions for BadaOptions {
     fn check(&self, key: &str) -> Result<()> {
-        check_test(key, self.alpha, self.permutations)?;
-        int_in(
-            &format!("method.{key}.refractory_windows"),
-            self.refractory_windows,
-            0,
-            1_000_000,
-        )?;
-        int_in(
-            &format!("method.{key}.min_episodes"),
-            self.min_episodes,
-            1,
-            10_000,
-        )?;
+        check_window(key, &self.window())?;
         check_repulsion(key, self.delta, &self.bgpg)
     }
+}
+
+/// A window test's settings in `[method.<key>]`: `alpha`, `permutations`,
+/// `refractory_windows` (0 … 10⁶), `min_episodes` (1 … 10 000).
+pub fn check_window(key: &str, w: &WindowSettings) -> Result<()> {
+    check_test(key, w.alpha, w.permutations)?;
+    int_in(
+        &format!("method.{key}.refractory_windows"),
+        w.refractory_windows,
+        0,
+        1_000_000,
+    )?;
+    int_in(
+        &format!("method.{key}.min_episodes"),
+        w.min_episodes,
+        1,
+        10_000,
+    )
 }
 
 /// BADA's learner options in `[method.<key>]`: a fixed `delta` in 0 … 100
@@ -112,6 +134,19 @@ pub fn check_repulsion(key: &str, delta: Option<f64>, bgpg: &BgpgConfig) -> Resu
     check_bgpg(bgpg, &format!("method.{key}.bgpg"))
 }
 
+/// Table 4.1's F1 of BADA (basic 0.95, health 0.90, corridor 0.78, defend
+/// 0.86), shown for `bada` and for `bada-plus` (held to it) when the
+/// experiment runs a Chapter 4 scenario at the full budget.
+pub fn bada_thesis(config: &ExperimentConfig, label: &str) -> Thesis {
+    match (table4_col(config), label) {
+        (Some(col), "bada" | "bada-plus") => Thesis {
+            f1: col.pick([Some(0.95), Some(0.90), Some(0.78), Some(0.86)]),
+            detected: None,
+        },
+        _ => Thesis::default(),
+    }
+}
+
 /// The `bada` method (and `bada-oracle`).
 pub struct Bada;
 
@@ -124,7 +159,12 @@ impl GradientMethodDef for Bada {
         "BADA (faithful): behaviour W1 permutation test + BGPG with repulsion from the pre-change behaviour"
     }
     fn detector(&self, o: &BadaOptions, ctx: &RunContext<'_>) -> Result<Box<dyn ChangeDetector>> {
-        Ok(Box::new(detector::BadaDetector::new(o, ctx)?))
+        Ok(Box::new(detector::BadaDetector::new(
+            detector::WindowTest::W1,
+            &o.window(),
+            &o.bgpg.embedding,
+            ctx,
+        )?))
     }
     fn learner(&self, o: &BadaOptions, ctx: &RunContext<'_>) -> Result<Box<dyn Learner>> {
         bgpg_learner(&o.bgpg, ctx)
@@ -138,24 +178,10 @@ impl GradientMethodDef for Bada {
         Ok(Box::new(adapter::BadaAdapter::new(o.delta)))
     }
     fn presets(&self) -> Vec<Preset> {
-        let methods = [
-            "ppo",
-            "trpo",
-            "bgpg",
-            "bada",
-            "bada-plus",
-            "bada-oracle",
-            "restart-oracle",
-        ];
-        let mut c = base("bada-cartpole", "cartpole-ns", &methods);
-        c.seeds = 10;
-        // Seeds 0–2 chose the designs (dev); these are held out.
-        c.first_seed = 10;
-        vec![Preset {
-            name: "bada-cartpole",
-            description: "nsrl's Chapter 4 on cartpole-ns: ppo, trpo, bgpg, bada, bada-plus, bada-oracle, restart-oracle, held-out seeds 10-19",
-            experiments: vec![c],
-        }]
+        presets::presets()
+    }
+    fn thesis(&self, config: &ExperimentConfig, _: &BadaOptions, label: &str) -> Thesis {
+        bada_thesis(config, label)
     }
     fn est_run_s(&self) -> f64 {
         20.0

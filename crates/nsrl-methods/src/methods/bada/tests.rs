@@ -41,7 +41,7 @@ fn bits(r: &RunResult) -> Vec<u64> {
 
 #[test]
 fn bgpg_and_bada_run_and_repeat_bit_for_bit() {
-    for m in ["bgpg", "bada", "bada-plus"] {
+    for m in ["bgpg", "bada", "bada-plus", "perm-kl", "wmmd"] {
         let a = short_run(m, "", &format!("{m}-a"));
         assert_eq!(a.returns.len(), 60);
         let b = short_run(m, "", &format!("{m}-b"));
@@ -77,6 +77,19 @@ fn options_are_checked_with_the_field_named() {
         ("bada", "alpha = 1.5", "method.bada.alpha"),
         ("bada", "[bgpg]\nbeta = -2.0", "method.bada.bgpg.beta"),
         ("bgpg", "order = 3", "method.bgpg.order"),
+        (
+            "bada-plus",
+            "[image]\npool_episodes = 0",
+            "method.bada-plus.image.pool_episodes",
+        ),
+        (
+            "bada-plus",
+            "[image]\nmin_q = 0.5",
+            "method.bada-plus.image.min_q",
+        ),
+        ("bada-plus", "delta = 1000.0", "method.bada-plus.delta"),
+        ("perm-kl", "min_episodes = 1", "method.perm-kl.min_episodes"),
+        ("wmmd", "alpha = 0.0", "method.wmmd.alpha"),
         (
             "bgpg",
             "[embedding]\nfeatures = []",

@@ -25,7 +25,7 @@ use crate::gradient::{
     det_err, Adapter, ChangeContext, ChangeDetector, Evidence, GradientMethodDef, MethodOptions,
 };
 use crate::method::{Declared, RunContext, Thesis};
-use crate::thesis::{table3_row, Table3Row};
+use crate::thesis::{table3_row, table4_col, Table3Row};
 
 /// CRL-Unsup's options (`[method.crl-unsup]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -207,6 +207,13 @@ impl GradientMethodDef for CrlUnsup {
         Ok(Box::new(EwcAdapter::new(o, learner.params().len())?))
     }
     fn thesis(&self, config: &ExperimentConfig, _: &CrlUnsupOptions, label: &str) -> Thesis {
+        // Table 4.1 (ViZDoom; F1 only).
+        if let (Some(col), "crl-unsup") = (table4_col(config), label) {
+            return Thesis {
+                f1: col.pick([Some(0.80), Some(0.35), Some(0.67), Some(0.72)]),
+                detected: None,
+            };
+        }
         // Tables 3.3 and 3.5.
         let (f1, detected) = match (table3_row(config), label) {
             (Some(Table3Row::CartPole), "crl-unsup") => (1.0, "{502, 1003}"),

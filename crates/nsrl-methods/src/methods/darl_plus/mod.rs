@@ -47,6 +47,7 @@ use nsrl_envs::Space;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{int_in, real, ExperimentConfig};
+use crate::episodes::EpisodeRecord;
 use crate::error::{ExperimentError, Result};
 use crate::gradient::{
     det_err, Adapter, ChangeDetector, Evidence, GradientMethodDef, MethodOptions, WorldView,
@@ -245,49 +246,79 @@ pub fn transitions_header(sd: usize, ad: usize) -> String {
     h.join(",")
 }
 
+impl DarlPlusDetector {
+    /// Tests one group of transitions (an episode's, or several episodes'
+    /// pooled, `index` = its first episode), logging them when asked;
+    /// `Some` when this group completes a declared change.
+    pub fn observe_transitions(
+        &mut self,
+        index: u64,
+        tr: &[Transition],
+    ) -> Result<Option<Declared>> {
+        if let Some(t) = tr.iter().find(|t| t.s.len() != self.state_dim) {
+            return Err(ExperimentError::Invalid(format!(
+                "darl-plus: states have {} values, the model expects {}",
+                t.s.len(),
+                self.state_dim
+            )));
+        }
+        if let Some(log) = self.log.as_mut() {
+            for t in tr {
+                let mut row = index.to_string();
+                for v in t.s.iter().chain(&t.a).chain(&t.s_next) {
+                    row.push_str(&format!(",{v}"));
+                }
+                log.row(&row)?;
+            }
+            log.flush()?;
+        }
+        let d = self.det.update_episode(index, tr).map_err(det_err)?;
+        if let Some(w) = self.det.recognised() {
+            self.recognised = Some(w);
+        }
+        if !d.changed {
+            return Ok(None);
+        }
+        self.onset = self.det.last_onset().and_then(|o| u64::try_from(o).ok());
+        Ok(Some(Declared {
+            p_value: d.p_value,
+            score: d.score,
+            extent: d.extent,
+        }))
+    }
+
+    /// Forgets which world the last update recognised (at each update).
+    pub fn start_update(&mut self) {
+        self.recognised = None;
+    }
+}
+
+/// An episode's transitions `(s_t, a_t, s_{t+1})`.
+pub fn episode_transitions(ep: &EpisodeRecord) -> Vec<Transition> {
+    (0..ep.states.len().saturating_sub(1))
+        .map(|t| Transition {
+            s: ep.states[t].clone(),
+            a: ep.actions[t].clone(),
+            s_next: ep.states[t + 1].clone(),
+        })
+        .collect()
+}
+
 impl ChangeDetector for DarlPlusDetector {
     fn observe(&mut self, ev: &Evidence<'_>) -> Result<Option<Declared>> {
         let mut out = None;
-        self.recognised = None;
+        self.start_update();
         for ep in ev.new_episodes {
             if ep.states.len() < 2 {
                 continue;
             }
-            if ep.states[0].len() != self.state_dim {
-                return Err(ExperimentError::Invalid(format!(
-                    "darl-plus: states have {} values, the model expects {}",
-                    ep.states[0].len(),
-                    self.state_dim
-                )));
-            }
-            let tr: Vec<Transition> = (0..ep.states.len() - 1)
-                .map(|t| Transition {
-                    s: ep.states[t].clone(),
-                    a: ep.actions[t].clone(),
-                    s_next: ep.states[t + 1].clone(),
-                })
-                .collect();
-            if let Some(log) = self.log.as_mut() {
-                for t in ep.transitions() {
-                    let mut row = ep.index.to_string();
-                    for v in t {
-                        row.push_str(&format!(",{v}"));
-                    }
-                    log.row(&row)?;
-                }
-                log.flush()?;
-            }
-            let d = self.det.update_episode(ep.index, &tr).map_err(det_err)?;
-            if d.changed && out.is_none() {
-                out = Some(Declared {
-                    p_value: d.p_value,
-                    score: d.score,
-                    extent: d.extent,
-                });
-                self.onset = self.det.last_onset().and_then(|o| u64::try_from(o).ok());
-            }
-            if let Some(w) = self.det.recognised() {
-                self.recognised = Some(w);
+            // The onset reported is the update's first declared change's.
+            let onset = self.onset;
+            let d = self.observe_transitions(ep.index, &episode_transitions(ep))?;
+            if out.is_none() {
+                out = d;
+            } else {
+                self.onset = onset;
             }
         }
         Ok(out)

@@ -16,7 +16,7 @@ use crate::gradient::{
 };
 use crate::method::{Declared, RunContext, Thesis};
 use crate::methods::restart::RestartAdapter;
-use crate::thesis::{table3_row, Table3Row};
+use crate::thesis::{table3_row, table4_col, Table3Row};
 
 /// ODCP's options (`[method.odcp]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -129,6 +129,13 @@ impl GradientMethodDef for Odcp {
         Ok(Box::new(RestartAdapter::default()))
     }
     fn thesis(&self, config: &ExperimentConfig, _: &OdcpOptions, label: &str) -> Thesis {
+        // Table 4.1 (its corridor and defend cells are lost in the thesis's text).
+        if let (Some(col), "odcp") = (table4_col(config), label) {
+            return Thesis {
+                f1: col.pick([Some(0.55), Some(0.37), None, None]),
+                detected: None,
+            };
+        }
         // Table 3.3.
         let f1 = match (table3_row(config), label) {
             (Some(Table3Row::CartPole), "odcp") => 0.67,
