@@ -61,6 +61,17 @@ pub const PRESETS: [(&str, &str); 7] = [
     ),
 ];
 
+/// ViZDoom's three stages of a map and its successor: the first map, the
+/// second, the second at light level 0.5 (`vizdoom-ns`, `vizdoom-basic-ns`,
+/// `vizdoom-defend-ns`).
+fn three_looks() -> Vec<Stage> {
+    vec![
+        Stage::new(&[("scenario", 0.0), ("light", 1.0)]),
+        Stage::new(&[("scenario", 1.0), ("light", 1.0)]),
+        Stage::new(&[("scenario", 1.0), ("light", 0.5)]),
+    ]
+}
+
 /// The Gymnasium configuration and schedule of a preset id (with optional
 /// `?k=v` arguments), or `None` when `id` is not a bridged preset.
 pub fn preset(id: &str) -> Result<Option<(GymConfig, Schedule)>, EnvError> {
@@ -93,11 +104,7 @@ pub fn preset(id: &str) -> Result<Option<(GymConfig, Schedule)>, EnvError> {
         ),
         "vizdoom-ns" => (
             "nsrl_gym/VizdoomNS-v0",
-            vec![
-                Stage::new(&[("scenario", 0.0), ("light", 1.0)]),
-                Stage::new(&[("scenario", 1.0), ("light", 1.0)]),
-                Stage::new(&[("scenario", 1.0), ("light", 0.5)]),
-            ],
+            three_looks(),
             vec![2500, 5000],
             7500,
         ),
@@ -115,21 +122,13 @@ pub fn preset(id: &str) -> Result<Option<(GymConfig, Schedule)>, EnvError> {
         ),
         "vizdoom-basic-ns" => (
             "nsrl_gym/VizdoomNS-v0",
-            vec![
-                Stage::new(&[("scenario", 0.0), ("light", 1.0)]),
-                Stage::new(&[("scenario", 1.0), ("light", 1.0)]),
-                Stage::new(&[("scenario", 1.0), ("light", 0.5)]),
-            ],
+            three_looks(),
             vec![500, 1000],
             1500,
         ),
         "vizdoom-defend-ns" => (
             "nsrl_gym/VizdoomNS-v0?task=defend",
-            vec![
-                Stage::new(&[("scenario", 0.0), ("light", 1.0)]),
-                Stage::new(&[("scenario", 1.0), ("light", 1.0)]),
-                Stage::new(&[("scenario", 1.0), ("light", 0.5)]),
-            ],
+            three_looks(),
             vec![500, 1000],
             1500,
         ),
