@@ -6,12 +6,18 @@ same medkit)."""
 from __future__ import annotations
 
 import os
+import sys
 from collections import Counter
 
 import pytest
 
+from conftest import ROOT
+
 vzd = pytest.importorskip("vizdoom")
 omg = pytest.importorskip("omg")
+# The bridge's environments live beside the nsrl package (the bridge puts
+# this folder on the worker's path; the tests do the same).
+sys.path.insert(0, str(ROOT / "python"))
 
 from nsrl_gym.vizdoom_ns import MONSTERS, TASKS, VizdoomNSEnv, _edited  # noqa: E402
 
