@@ -87,9 +87,9 @@ pub fn presets() -> Vec<Preset> {
     ];
     let quick_descriptions = [
         "chapter4-basic with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 7 min here)",
-        "chapter4-health with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes)",
-        "chapter4-corridor with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes)",
-        "chapter4-defend with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes)",
+        "chapter4-health with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; long episodes, not timed here)",
+        "chapter4-corridor with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 3 min here)",
+        "chapter4-defend with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 15 min here)",
     ];
     for (i, (_, env)) in SCENARIOS.iter().enumerate() {
         out.push(Preset {
