@@ -57,7 +57,7 @@ mod shaping;
 pub use embedding::{BehaviourEmbedding, EmbeddingConfig, Feature};
 pub use shaping::segments;
 
-use nsrl_detect::stats::ot::wasserstein_potentials;
+use nsrl_detect::stats::ot::{wasserstein_potentials, Potentials};
 use nsrl_envs::{Space, VectorEnv};
 use serde::{Deserialize, Serialize};
 
@@ -199,6 +199,13 @@ impl Bgpg {
         self.last_distance
     }
 
+    /// The exact transport from the embeddings `emb` to the raw features
+    /// `other` embedded by the current Φ, with its dual potentials.
+    fn potentials(&self, emb: &[Vec<f64>], other: &[Vec<f64>]) -> Result<Potentials> {
+        wasserstein_potentials(emb, &self.phi.embed(other), self.cfg.order)
+            .map_err(|e| AgentError::config("bgpg.embedding", e, "finite embeddings"))
+    }
+
     /// The rollout with its advantages shaped (module docs), or `None`
     /// when nothing shapes them (β = 0 or no previous batch, and no
     /// repulsion); records the batch's features either way.
@@ -206,16 +213,13 @@ impl Bgpg {
         let segs = segments(rollout);
         let feats = shaping::features(&self.phi, rollout, &segs);
         self.phi.observe(&feats);
-        self.previous = self.current.take();
-        self.current = Some(feats);
-        let cur = self.current.as_deref().unwrap_or_default();
-        let emb = self.phi.embed(cur);
+        let emb = self.phi.embed(&feats);
+        self.previous = self.current.replace(feats);
         let mut score = vec![0.0; segs.len()];
         self.last_distance = None;
         let mut any = false;
         if let Some(prev) = self.previous.as_deref() {
-            let p = wasserstein_potentials(&emb, &self.phi.embed(prev), self.cfg.order)
-                .map_err(|e| AgentError::config("bgpg.embedding", e, "finite embeddings"))?;
+            let p = self.potentials(&emb, prev)?;
             self.last_distance = Some(p.cost);
             if self.cfg.beta > 0.0 {
                 shaping::add_centred(&mut score, &p.u, -self.cfg.beta);
@@ -223,8 +227,7 @@ impl Bgpg {
             }
         }
         if let Some(r) = &self.repulsion {
-            let p = wasserstein_potentials(&emb, &self.phi.embed(&r.features), self.cfg.order)
-                .map_err(|e| AgentError::config("bgpg.embedding", e, "finite embeddings"))?;
+            let p = self.potentials(&emb, &r.features)?;
             shaping::add_centred(&mut score, &p.u, r.delta);
             any = true;
         }
@@ -245,9 +248,7 @@ impl BehaviourGuided for Bgpg {
         self.previous.as_deref()
     }
     fn distance(&self, a: &[Vec<f64>], b: &[Vec<f64>]) -> Result<f64> {
-        let w = wasserstein_potentials(&self.phi.embed(a), &self.phi.embed(b), self.cfg.order)
-            .map_err(|e| AgentError::config("bgpg.embedding", e, "finite embeddings"))?;
-        Ok(w.cost)
+        Ok(self.potentials(&self.phi.embed(a), b)?.cost)
     }
     fn set_repulsion(&mut self, repulsion: Option<Repulsion>) {
         self.repulsion = repulsion;

@@ -16,12 +16,37 @@ use crate::config::ExperimentConfig;
 use crate::presets::{base, Preset};
 use nsrl_envs::schedule::{Schedule, Stage};
 
-/// Chapter 4's scenarios: (short name, env id).
-pub const SCENARIOS: [(&str, &str); 4] = [
-    ("basic", "vizdoom-basic-ns"),
-    ("health", "vizdoom-health-ns"),
-    ("corridor", "vizdoom-corridor-ns"),
-    ("defend", "vizdoom-defend-ns"),
+/// Chapter 4's scenarios, one row each: env id, the full preset's name and
+/// description, the quick preset's name and description.
+const SCENARIOS: [(&str, &str, &str, &str, &str); 4] = [
+    (
+        "vizdoom-basic-ns",
+        "chapter4-basic",
+        "Table 4.1 basic: simpler_basic -> basic -> dim basic; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
+        "chapter4-basic-quick",
+        "chapter4-basic with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 7 min here)",
+    ),
+    (
+        "vizdoom-health-ns",
+        "chapter4-health",
+        "Table 4.1 health_gathering: new rooms (walls, medkit look) twice; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
+        "chapter4-health-quick",
+        "chapter4-health with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; long episodes, not timed here)",
+    ),
+    (
+        "vizdoom-corridor-ns",
+        "chapter4-corridor",
+        "Table 4.1 deadly_corridor: 6 -> 5 -> 4 enemies; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
+        "chapter4-corridor-quick",
+        "chapter4-corridor with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 3 min here)",
+    ),
+    (
+        "vizdoom-defend-ns",
+        "chapter4-defend",
+        "Table 4.1 defend_the_line -> defend_the_center -> dim center; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
+        "chapter4-defend-quick",
+        "chapter4-defend with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 15 min here)",
+    ),
 ];
 
 /// A ViZDoom experiment with Chapter 4's learner settings (module docs).
@@ -67,40 +92,16 @@ pub fn presets() -> Vec<Preset> {
     ];
     let quick = ["ppo", "bgpg", "bada", "bada-plus"];
     let mut out = Vec::new();
-    let names = [
-        "chapter4-basic",
-        "chapter4-health",
-        "chapter4-corridor",
-        "chapter4-defend",
-    ];
-    let quick_names = [
-        "chapter4-basic-quick",
-        "chapter4-health-quick",
-        "chapter4-corridor-quick",
-        "chapter4-defend-quick",
-    ];
-    let descriptions = [
-        "Table 4.1 basic: simpler_basic -> basic -> dim basic; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
-        "Table 4.1 health_gathering: new rooms (walls, medkit look) twice; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
-        "Table 4.1 deadly_corridor: 6 -> 5 -> 4 enemies; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
-        "Table 4.1 defend_the_line -> defend_the_center -> dim center; ppo, bgpg, crl-unsup, odcp, perm-kl, wmmd, bada, bada-plus, 10 seeds",
-    ];
-    let quick_descriptions = [
-        "chapter4-basic with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 7 min here)",
-        "chapter4-health with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; long episodes, not timed here)",
-        "chapter4-corridor with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 3 min here)",
-        "chapter4-defend with 3 seeds and ppo, bgpg, bada, bada-plus (1500 episodes; 15 min here)",
-    ];
-    for (i, (_, env)) in SCENARIOS.iter().enumerate() {
+    for (env, name, description, quick_name, quick_description) in SCENARIOS {
         out.push(Preset {
-            name: names[i],
-            description: descriptions[i],
-            experiments: vec![vizdoom(names[i], env, 10, &main)],
+            name,
+            description,
+            experiments: vec![vizdoom(name, env, 10, &main)],
         });
         out.push(Preset {
-            name: quick_names[i],
-            description: quick_descriptions[i],
-            experiments: vec![vizdoom(quick_names[i], env, 3, &quick)],
+            name: quick_name,
+            description: quick_description,
+            experiments: vec![vizdoom(quick_name, env, 3, &quick)],
         });
     }
     out.push(Preset {

@@ -34,7 +34,9 @@ use crate::method::{Declared, Thesis};
 use crate::methods::bada::adapter::BadaAdapter;
 use crate::methods::bada::check_repulsion;
 use crate::methods::bgpg::bgpg_learner;
-use crate::methods::darl_plus::{transitions_header, DarlPlusDetector, DarlPlusOptions};
+use crate::methods::darl_plus::{
+    transitions, transitions_header, DarlPlusDetector, DarlPlusOptions,
+};
 use crate::run::folder::ReplayLog;
 
 /// The largest observation the residual detector takes here (CartPole 4,
@@ -195,11 +197,7 @@ impl ChangeDetector for EncodedDetector {
                 continue;
             }
             let z = self.enc.encode(&e.states).map_err(learner_err)?;
-            self.group.extend((0..z.len() - 1).map(|t| Transition {
-                s: z[t].clone(),
-                a: e.actions[t].clone(),
-                s_next: z[t + 1].clone(),
-            }));
+            self.group.extend(transitions(&z, &e.actions));
             self.first.get_or_insert(e.index);
             self.pooled += 1;
             if self.pooled >= self.pool {

@@ -47,7 +47,6 @@ use nsrl_envs::Space;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{int_in, real, ExperimentConfig};
-use crate::episodes::EpisodeRecord;
 use crate::error::{ExperimentError, Result};
 use crate::gradient::{
     det_err, Adapter, ChangeDetector, Evidence, GradientMethodDef, MethodOptions, WorldView,
@@ -293,13 +292,14 @@ impl DarlPlusDetector {
     }
 }
 
-/// An episode's transitions `(s_t, a_t, s_{t+1})`.
-pub fn episode_transitions(ep: &EpisodeRecord) -> Vec<Transition> {
-    (0..ep.states.len().saturating_sub(1))
+/// The transitions `(s_t, a_t, s_{t+1})` of one episode's states and
+/// actions (`states` as given: raw, or encoded as bada-plus's frames).
+pub fn transitions(states: &[Vec<f64>], actions: &[Vec<f64>]) -> Vec<Transition> {
+    (0..states.len().saturating_sub(1))
         .map(|t| Transition {
-            s: ep.states[t].clone(),
-            a: ep.actions[t].clone(),
-            s_next: ep.states[t + 1].clone(),
+            s: states[t].clone(),
+            a: actions[t].clone(),
+            s_next: states[t + 1].clone(),
         })
         .collect()
 }
@@ -314,7 +314,7 @@ impl ChangeDetector for DarlPlusDetector {
             }
             // The onset reported is the update's first declared change's.
             let onset = self.onset;
-            let d = self.observe_transitions(ep.index, &episode_transitions(ep))?;
+            let d = self.observe_transitions(ep.index, &transitions(&ep.states, &ep.actions))?;
             if out.is_none() {
                 out = d;
             } else {

@@ -16,7 +16,7 @@ use crate::error::Result;
 use crate::gradient::{Adapter, ChangeDetector, GradientMethodDef, MethodOptions};
 use crate::method::{RunContext, Thesis};
 use crate::methods::bada::{check_window, BadaDetector, WindowSettings, WindowTest};
-use crate::methods::bgpg::check_bgpg;
+use crate::methods::bgpg::option_err;
 use crate::methods::restart::RestartAdapter;
 use crate::thesis::table4_col;
 
@@ -69,12 +69,9 @@ impl MethodOptions for TwoSampleOptions {
             2,
             10_000,
         )?;
-        // The embedding's checks are BGPG's.
-        let bgpg = nsrl_agents::bgpg::BgpgConfig {
-            embedding: self.embedding.clone(),
-            ..Default::default()
-        };
-        check_bgpg(&bgpg, &format!("method.{key}"))
+        self.embedding
+            .check(&format!("method.{key}.embedding"))
+            .map_err(option_err)
     }
 }
 
