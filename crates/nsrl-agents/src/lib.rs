@@ -10,6 +10,8 @@
 //! * [`bgpg`]: Behaviour-Guided Policy Gradient (PPO's update with a
 //!   Wasserstein trust region on trajectory embeddings, as score shaping
 //!   from exact dual potentials) and the embeddings Φ;
+//! * [`dnn2gp`]: the categorical policy as a Gaussian process (per-sample
+//!   Jacobians, Laplace posterior, marginals, kernels, surprise; FDA);
 //! * [`learner`]: the [`Learner`] trait the generic gradient-method driver
 //!   runs (PPO implements it), with [`UpdateStats`] and the LR horizon;
 //! * [`loss`]: [`MinibatchLoss`], a learner's loss evaluated at any
@@ -34,6 +36,7 @@ pub mod adapters;
 pub mod bgpg;
 pub mod checkpoint;
 pub mod conv;
+pub mod dnn2gp;
 pub mod error;
 pub mod fast_tanh;
 pub mod fused;

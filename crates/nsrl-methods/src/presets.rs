@@ -68,6 +68,15 @@ pub fn base(name: &str, env: &str, methods: &[&str]) -> ExperimentConfig {
     ExperimentConfig::new(name, env, 1500, 5, methods)
 }
 
+/// [`base`] on the held-out seeds 10–19 (seeds 0–2 are the dev seeds
+/// designs are chosen on).
+pub fn held_out(name: &str, env: &str, methods: &[&str]) -> ExperimentConfig {
+    let mut c = base(name, env, methods);
+    c.seeds = 10;
+    c.first_seed = 10;
+    c
+}
+
 /// The PPO of the LunarLander presets: the `thesis` preset (Table 3.2) with
 /// SB3 rl-zoo's γ, GAE λ, entropy bonus and minibatch, 4 envs and lr 5e-4
 /// (what differs from Table 3.2 and why: the module docs).
@@ -224,7 +233,7 @@ mod tests {
     fn every_preset_checks_round_trips_and_unknown_lists_known() {
         let reg = Registry::builtin();
         let all = reg.presets();
-        assert_eq!(all.len(), 27);
+        assert_eq!(all.len(), 37);
         for p in &all {
             assert!(!p.experiments.is_empty());
             for e in &p.experiments {

@@ -12,8 +12,8 @@ use crate::gradient::Gradient;
 use crate::method::{MethodDef, OracleMode};
 use crate::methods::darl::Mode;
 use crate::methods::{
-    bada, bada_plus, bgpg, cagrad, crl_unsup, darl, darl_plus, gem, odcp, pc, pcgrad, ppo, restart,
-    trpo, two_sample,
+    bada, bada_plus, bgpg, cagrad, crl_unsup, darl, darl_plus, fda, fda_plus, gem, odcp, pc,
+    pcgrad, ppo, restart, trpo, two_sample,
 };
 use crate::presets::{self, Preset};
 
@@ -76,6 +76,12 @@ impl Registry {
             .with(Gradient(bada_plus::BadaPlus))
             .with(Gradient(two_sample::TwoSample(bada::WindowTest::Kl)))
             .with(Gradient(two_sample::TwoSample(bada::WindowTest::Wmmd)))
+            .with(Gradient(fda::Fda(fda::Variant::Fda)))
+            .with(Gradient(fda::Fda(fda::Variant::FdaR)))
+            .with(Gradient(fda::Fda(fda::Variant::Wda)))
+            .with(Gradient(fda::Fda(fda::Variant::Frcl)))
+            .with(Gradient(fda::Fda(fda::Variant::Fromp)))
+            .with(Gradient(fda_plus::FdaPlus))
     }
 
     /// This registry with one more method (replacing one of the same name).

@@ -64,6 +64,15 @@ impl Table4Col {
 /// own schedule, no noise, at least 1500 episodes: nsrl's full budget for
 /// Chapter 4, which the thesis does not state).
 pub fn table4_col(config: &ExperimentConfig) -> Option<Table4Col> {
+    if config.name.starts_with("chapter5") {
+        return None;
+    }
+    scenario_col(config)
+}
+
+/// The ViZDoom scenario `config` runs with its own schedule at the full
+/// budget (Chapter 4's and Chapter 5's tables alike).
+fn scenario_col(config: &ExperimentConfig) -> Option<Table4Col> {
     if config.env_overrides.schedule.is_some()
         || config.velocity_noise != 0.0
         || config.episodes < 1500
@@ -77,6 +86,39 @@ pub fn table4_col(config: &ExperimentConfig) -> Option<Table4Col> {
         "vizdoom-defend-ns" => Some(Table4Col::Defend),
         _ => None,
     }
+}
+
+/// Table 5.1's (basic, deadly_corridor, defend) and Table 5.3's (basic
+/// with 2, 4, 9 changes) F1 of `label`, when `config` is a Chapter 5
+/// experiment (named `chapter5-…`) that reproduces one of their cells:
+/// a scenario with its own schedule at the full budget, or
+/// `chapter5-frequency-<k>`. `fda-plus` is held to FDA's number.
+pub fn table5_f1(config: &ExperimentConfig, label: &str) -> Option<f64> {
+    if !config.name.starts_with("chapter5") || config.velocity_noise != 0.0 {
+        return None;
+    }
+    let row: [f64; 6] = match label {
+        "crl-unsup" => [0.64, 0.59, 0.63, 0.71, 0.60, 0.37],
+        "wmmd" => [0.49, 0.25, 0.29, 0.45, 0.40, 0.28],
+        "odcp" => [0.52, 0.47, 0.53, 0.25, 0.21, 0.20],
+        "frcl" => [0.44, 0.38, 0.51, 0.44, 0.32, 0.31],
+        "fromp" => [0.60, 0.61, 0.45, 0.60, 0.43, 0.27],
+        "fda" | "fda-plus" => [0.75, 0.69, 0.73, 0.75, 0.63, 0.53],
+        _ => return None,
+    };
+    let col = match config.name.strip_prefix("chapter5-frequency-") {
+        Some("2") => 3,
+        Some("4") => 4,
+        Some("9") => 5,
+        Some(_) => return None,
+        None => match scenario_col(config)? {
+            Table4Col::Basic => 0,
+            Table4Col::Corridor => 1,
+            Table4Col::Defend => 2,
+            Table4Col::Health => return None,
+        },
+    };
+    Some(row[col])
 }
 
 #[cfg(test)]
@@ -118,6 +160,39 @@ mod tests {
         assert_eq!(
             Table4Col::Defend.pick([None, None, None, Some(0.86)]),
             Some(0.86)
+        );
+        // A Chapter 5 experiment shows Table 5.1's numbers, not Table 4.1's.
+        let named = |name: &str, env: &str| ExperimentConfig::new(name, env, 1500, 1, &["fda"]);
+        assert_eq!(
+            table4_col(&named("chapter5-basic", "vizdoom-basic-ns")),
+            None
+        );
+    }
+
+    #[test]
+    fn table5_cells_need_a_chapter5_experiment() {
+        let c = |name: &str, env: &str| ExperimentConfig::new(name, env, 1500, 1, &["fda"]);
+        let basic = c("chapter5-basic-quick", "vizdoom-basic-ns");
+        assert_eq!(table5_f1(&basic, "fda"), Some(0.75));
+        assert_eq!(table5_f1(&basic, "fda-plus"), Some(0.75));
+        assert_eq!(table5_f1(&basic, "crl-unsup"), Some(0.64));
+        assert_eq!(table5_f1(&basic, "bgpg"), None);
+        let corridor = c("chapter5-corridor", "vizdoom-corridor-ns");
+        assert_eq!(table5_f1(&corridor, "fromp"), Some(0.61));
+        let defend = c("chapter5-defend", "vizdoom-defend-ns");
+        assert_eq!(table5_f1(&defend, "wmmd"), Some(0.29));
+        // Table 5.3 by the experiment's name.
+        let f9 = c("chapter5-frequency-9", "gym:nsrl_gym/VizdoomNS-v0");
+        assert_eq!(table5_f1(&f9, "fda"), Some(0.53));
+        assert_eq!(table5_f1(&f9, "odcp"), Some(0.20));
+        // Not Chapter 5: none; health is not in Table 5.1.
+        assert_eq!(
+            table5_f1(&c("chapter4-basic", "vizdoom-basic-ns"), "fda"),
+            None
+        );
+        assert_eq!(
+            table5_f1(&c("chapter5-x", "vizdoom-health-ns"), "fda"),
+            None
         );
     }
 }

@@ -294,6 +294,19 @@ fn bad_input_is_one_line_and_exit_code_2() {
         nsrl(&["run", f.to_str().unwrap()]),
         &["method.darl.policy_window", "2..=100000"],
     );
+    // FDA's options (issue 17): a memory of 0, δ out of range, an unknown
+    // selection strategy.
+    for (table, needles) in [
+        ("memory = 0", &["method.fda.memory", "1..=10000"][..]),
+        ("delta = 5000.0", &["method.fda.delta", "0 … 1000"][..]),
+        (
+            "selection = \"best\"",
+            &["selection", "best", "boundary_reward", "reservoir"][..],
+        ),
+    ] {
+        std::fs::write(&f, format!("{text}\n[method.fda]\n{table}\n")).unwrap();
+        check(nsrl(&["run", f.to_str().unwrap()]), needles);
+    }
     std::fs::write(&f, text.replace("episodes = 120", "episodes = 5")).unwrap();
     check(
         nsrl(&["run", f.to_str().unwrap()]),

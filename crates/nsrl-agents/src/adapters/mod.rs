@@ -12,6 +12,8 @@
 //! * [`cagrad`]: CAGrad's conflict-averse direction (a small SOCP on the
 //!   Gram matrix, solved with clarabel).
 //! * [`ewc`]: elastic weight consolidation with a diagonal Fisher.
+//! * [`functional`]: FDA's functional regulariser on a memory of states
+//!   (Eq. 5.14), a loss term through the same hook;
 //! * [`quadratic`]: a weighted quadratic penalty `(λ/2) Σ w (θ − a)²` as a
 //!   loss term — an [`crate::hook::UpdateHook`] using `extra_loss` (L2
 //!   anchor, or EWC as a loss), the one adapter tied to the hook API.
@@ -33,6 +35,7 @@ pub mod cagrad;
 pub mod consolidation;
 pub mod darl;
 pub mod ewc;
+pub mod functional;
 pub mod gem;
 pub mod gram;
 pub mod pcgrad;

@@ -134,7 +134,7 @@ fn parallelism() -> Parallelism {
 /// `dst (m×n) = [dst +] lhs (m×k) · rhs (k×n)`, each operand given by its
 /// row and column strides.
 #[allow(clippy::too_many_arguments)]
-fn matmul<T: Elem>(
+pub(crate) fn matmul<T: Elem>(
     m: usize,
     n: usize,
     k: usize,

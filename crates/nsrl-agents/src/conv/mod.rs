@@ -58,7 +58,7 @@
 mod encoders;
 mod fused;
 mod init;
-mod kernels;
+pub(crate) mod kernels;
 mod layers;
 mod op;
 

@@ -33,6 +33,17 @@ pub(super) struct EncoderNet {
     scale: f64,
 }
 
+/// The encoder as plain numbers ([`EncoderNet::spec`]).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct EncoderSpec {
+    /// Observation shape `(h, w, c)` as the env stores it.
+    pub hwc: (usize, usize, usize),
+    /// Input scale (1/255 for byte images, else 1).
+    pub scale: f64,
+    /// Layout entries: `conv1.bias, conv1.weight, …, head.bias, head.weight`.
+    pub entries: Vec<usize>,
+}
+
 /// Whether `space` is a byte image: a box whose bounds are all 0 and 255.
 fn is_byte_image(space: &Space) -> bool {
     matches!(space, Space::Box { low, high, .. }
@@ -130,6 +141,18 @@ impl EncoderNet {
                 1.0
             },
         })
+    }
+
+    /// What the hand-written f64 passes ([`crate::dnn2gp`]) need: the
+    /// image shape `(h, w, c)`, the input scale and the layout entries in
+    /// the order `conv1.bias, conv1.weight, …, conv4.weight, head.bias,
+    /// head.weight`.
+    pub(super) fn spec(&self) -> EncoderSpec {
+        EncoderSpec {
+            hwc: self.hwc,
+            scale: self.scale,
+            entries: self.vars.iter().map(|(i, _)| *i).collect(),
+        }
     }
 
     /// Loads the encoder's entries of `vars` (layout order) into its own

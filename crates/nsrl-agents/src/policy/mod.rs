@@ -182,6 +182,11 @@ impl ActorCritic {
         self.encoder.is_some()
     }
 
+    /// The image encoder as plain numbers, if the network has one.
+    pub(crate) fn encoder_spec(&self) -> Option<encoder::EncoderSpec> {
+        self.encoder.as_ref().map(EncoderNet::spec)
+    }
+
     /// The flat parameter layout.
     pub fn layout(&self) -> &ParamLayout {
         &self.layout

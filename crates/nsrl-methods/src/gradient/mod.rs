@@ -45,6 +45,9 @@ pub struct Evidence<'a> {
     pub d_c: f64,
     /// Episodes that finished in this update's rollout (within the budget).
     pub new_episodes: &'a [EpisodeRecord],
+    /// The learner's flat parameters after this update (FDA's surprise
+    /// reads the policy itself).
+    pub params: &'a [f32],
 }
 
 /// The detector half of a method.
@@ -95,6 +98,8 @@ pub struct ChangeContext<'a> {
     pub recent_states: &'a [Vec<f64>],
     /// The rollout before the current one (GEM's memory), if any.
     pub previous_rollout: Option<&'a Rollout>,
+    /// What the detector declared (its p-value, score and extent).
+    pub declared: &'a Declared,
 }
 
 /// The adapter half of a method; it is also the learner's gradient hook.
@@ -333,24 +338,27 @@ impl Method for GradientMethod {
             }
         }
         let d_c = stats.policy_change();
+        let episodes_done = self.splitter.episodes().min(self.budget);
         let ev = Evidence {
             update,
-            episodes_done: self.splitter.episodes().min(self.budget),
+            episodes_done,
             env_step: self.learner.env_steps(),
             d_c,
             new_episodes: &eps,
+            params: self.learner.params(),
         };
         let detection = self.detector.observe(&ev)?;
-        if detection.is_some() {
+        if let Some(declared) = &detection {
             let states: Vec<Vec<f64>> = self.recent.iter().cloned().collect();
             let ctx = ChangeContext {
                 recent_states: &states,
                 previous_rollout: self.previous.as_ref(),
+                declared,
             };
             self.adapter.on_change(self.learner.as_mut(), &ctx)?;
         }
         let end = StepEnd {
-            episodes_done: ev.episodes_done,
+            episodes_done,
             new_episodes: &eps,
             declared: detection.as_ref(),
             onset: detection.and(self.detector.onset()),

@@ -30,6 +30,7 @@ fn evidence(update: u64, episodes_done: u64, eps: &[EpisodeRecord]) -> Evidence<
         env_step: 0,
         d_c: 1.0,
         new_episodes: eps,
+        params: &[],
     }
 }
 

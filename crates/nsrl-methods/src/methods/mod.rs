@@ -18,6 +18,8 @@
 //! | [`bada`] | behaviour W₁ permutation test (Alg. 2) | BGPG with repulsion δ·W(P_θ, P_pre) (Eq. 4.9) |
 //! | [`bada_plus`] | darl-plus's dynamics-residual detector (on a fixed random conv encoder's features for pixels) | as `bada` |
 //! | [`two_sample`] (`perm-kl`, `wmmd`) | k-NN KL / weighted MMD test on BADA's windows | restart |
+//! | [`fda`] (`fda`, `fda-r`, `wda`, `frcl`, `fromp`) | DNN2GP surprise (W₂ / sym. KL / Euclidean) + Welch (Alg. 5) | functional regulariser on a representative memory (Eq. 5.14), restart, or weight-space regulariser; BGPG |
+//! | [`fda_plus`] | bada-plus's dynamics-residual detector | as `fda` |
 //!
 //! Any method with a detector also runs in **oracle mode** with the suffix
 //! `-oracle` (`darl-oracle`, `crl-unsup-oracle`, ...): the detector is
@@ -31,6 +33,8 @@ pub mod cagrad;
 pub mod crl_unsup;
 pub mod darl;
 pub mod darl_plus;
+pub mod fda;
+pub mod fda_plus;
 pub mod gem;
 pub mod memory;
 pub mod odcp;
@@ -39,5 +43,7 @@ pub mod pcgrad;
 pub mod ppo;
 pub mod restart;
 pub mod surgery;
+#[cfg(test)]
+pub mod testing;
 pub mod trpo;
 pub mod two_sample;

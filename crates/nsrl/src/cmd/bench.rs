@@ -17,6 +17,8 @@ pub enum BenchCmd {
     Detect(super::detect::BenchArgs),
     /// Convolution forward + backward + Adam step timings.
     Conv(super::conv::BenchArgs),
+    /// FDA's DNN2GP pass (per-sample Jacobians + kernels) beside PyTorch's.
+    Dnn2gp(super::dnn2gp::BenchArgs),
     /// nsrl's PPO against SB3's committed numbers on cartpole-ns (reward).
     Baseline(super::baseline::BaselineArgs),
 }
@@ -29,6 +31,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
         BenchCmd::Learners(a) => super::learners::bench(a),
         BenchCmd::Detect(a) => super::detect::bench(a),
         BenchCmd::Conv(a) => super::conv::bench(a),
+        BenchCmd::Dnn2gp(a) => super::dnn2gp::bench(a),
         BenchCmd::Baseline(a) => super::baseline::bench(a),
     }
 }

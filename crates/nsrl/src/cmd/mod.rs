@@ -16,6 +16,7 @@ pub mod baseline;
 pub mod bench;
 pub mod conv;
 pub mod detect;
+pub mod dnn2gp;
 pub mod env;
 pub mod eval;
 pub mod learners;

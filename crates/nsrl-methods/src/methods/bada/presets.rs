@@ -13,7 +13,7 @@
 use nsrl_agents::policy::EncoderKind;
 
 use crate::config::ExperimentConfig;
-use crate::presets::{base, Preset};
+use crate::presets::{held_out, Preset};
 use nsrl_envs::schedule::{Schedule, Stage};
 
 /// Chapter 4's scenarios, one row each: env id, the full preset's name and
@@ -58,8 +58,9 @@ pub fn vizdoom(name: &str, env: &str, seeds: usize, methods: &[&str]) -> Experim
 }
 
 /// `basic` with `k` evenly spaced changes in 1500 episodes, its three
-/// looks (simpler_basic, basic, basic at light 0.5) in turn (Table 4.2).
-fn frequency(k: u64) -> ExperimentConfig {
+/// looks (simpler_basic, basic, basic at light 0.5) in turn (Tables 4.2
+/// and 5.3): the experiment `<chapter>-frequency-<k>`.
+pub fn frequency(chapter: &str, k: u64, seeds: usize, methods: &[&str]) -> ExperimentConfig {
     let looks = [(0.0, 1.0), (1.0, 1.0), (1.0, 0.5)];
     let stages = (0..=k as usize)
         .map(|i| {
@@ -69,10 +70,10 @@ fn frequency(k: u64) -> ExperimentConfig {
         .collect();
     let points = (1..=k).map(|i| 1500 * i / (k + 1)).collect();
     let mut c = vizdoom(
-        &format!("chapter4-frequency-{k}"),
+        &format!("{chapter}-frequency-{k}"),
         "gym:nsrl_gym/VizdoomNS-v0",
-        10,
-        &["ppo", "crl-unsup", "bada", "bada-plus"],
+        seeds,
+        methods,
     );
     c.env_overrides.schedule = Some(Schedule::episodes(stages, points, Some(1500)));
     c
@@ -107,7 +108,10 @@ pub fn presets() -> Vec<Preset> {
     out.push(Preset {
         name: "chapter4-frequency",
         description: "Table 4.2, Fig. 4.7: basic with 2, 4 and 9 change points; ppo, crl-unsup, bada, bada-plus",
-        experiments: [2, 4, 9].iter().map(|&k| frequency(k)).collect(),
+        experiments: [2, 4, 9]
+            .iter()
+            .map(|&k| frequency("chapter4", k, 10, &["ppo", "crl-unsup", "bada", "bada-plus"]))
+            .collect(),
     });
     out.push(Preset {
         name: "chapter4-delta",
@@ -136,7 +140,7 @@ pub fn presets() -> Vec<Preset> {
             &["ppo", "bgpg", "bada-oracle", "crl-unsup-oracle", "restart-oracle"],
         )],
     });
-    let mut c = base(
+    let c = held_out(
         "bada-cartpole",
         "cartpole-ns",
         &[
@@ -149,9 +153,6 @@ pub fn presets() -> Vec<Preset> {
             "restart-oracle",
         ],
     );
-    c.seeds = 10;
-    // Seeds 0–2 chose the designs (dev); these are held out.
-    c.first_seed = 10;
     out.push(Preset {
         name: "bada-cartpole",
         description: "nsrl's Chapter 4 on cartpole-ns: ppo, trpo, bgpg, bada, bada-plus, bada-oracle, restart-oracle, held-out seeds 10-19",

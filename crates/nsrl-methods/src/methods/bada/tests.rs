@@ -2,41 +2,13 @@
 //! bit for bit, `bada-oracle` repelling at each true change, options
 //! checked with the field named.
 
-use nsrl_envs::schedule::{Schedule, Stage};
-
+use crate::methods::testing::{bits, short_cartpole_run};
 use crate::presets::base;
 use crate::registry::Registry;
 use crate::run::folder::RunResult;
-use crate::run::{run_one, NoProgress};
 
 fn short_run(method: &str, options: &str, tag: &str) -> RunResult {
-    let reg = Registry::builtin();
-    let mut cfg = base("bada-test", "cartpole-ns", &[method]);
-    cfg.episodes = 60;
-    cfg.ppo.n_steps = Some(128);
-    cfg.ppo.n_envs = Some(2);
-    cfg.env_overrides.schedule = Some(Schedule::episodes(
-        [0.5, 1.5]
-            .iter()
-            .map(|&l| Stage::new(&[("length", l)]))
-            .collect(),
-        vec![30],
-        None,
-    ));
-    let key = method.trim_end_matches("-oracle");
-    let table: toml::Table = toml::from_str(options).unwrap();
-    cfg.method.insert(key.into(), table);
-    reg.check(&cfg).unwrap();
-    let spec = reg.parse(method).unwrap();
-    let dir = std::env::temp_dir().join(format!("nsrl-bada-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let r = run_one(&cfg, spec, 3, &dir, &NoProgress).unwrap();
-    std::fs::remove_dir_all(&dir).ok();
-    r
-}
-
-fn bits(r: &RunResult) -> Vec<u64> {
-    r.returns.iter().map(|x| x.to_bits()).collect()
+    short_cartpole_run(method, options, &format!("bada-{tag}"))
 }
 
 #[test]

@@ -139,40 +139,46 @@ impl BadaPlusOptions {
 
 impl MethodOptions for BadaPlusOptions {
     fn check(&self, key: &str) -> Result<()> {
-        self.detector_options().check(key)?;
-        int_in(
-            &format!("method.{key}.image.pool_episodes"),
-            self.image.pool_episodes,
-            1,
-            100,
-        )?;
-        int_in(
-            &format!("method.{key}.image.confirm"),
-            self.image.confirm,
-            1,
-            100,
-        )?;
-        let (m, q) = (self.image.null_margin, self.image.min_q);
-        real(
-            &format!("method.{key}.image.null_margin"),
-            m,
-            (0.0..=10.0).contains(&m),
-            "0 … 10",
-        )?;
-        real(
-            &format!("method.{key}.image.min_q"),
-            q,
-            q.is_finite() && (1.0..=1e12).contains(&q),
-            "1 … 1e12",
-        )?;
-        int_in(
-            &format!("method.{key}.encoder_features"),
-            self.encoder_features,
-            1,
-            MAX_STATE_DIM,
-        )?;
+        check_residual(self, key)?;
         check_repulsion(key, self.delta, &self.bgpg)
     }
+}
+
+/// Checks the detector's fields of `o` in `[method.<key>]` (`bada-plus`'s,
+/// and `fda-plus`'s, which has the same detector).
+pub fn check_residual(o: &BadaPlusOptions, key: &str) -> Result<()> {
+    o.detector_options().check(key)?;
+    int_in(
+        &format!("method.{key}.image.pool_episodes"),
+        o.image.pool_episodes,
+        1,
+        100,
+    )?;
+    int_in(
+        &format!("method.{key}.image.confirm"),
+        o.image.confirm,
+        1,
+        100,
+    )?;
+    let (m, q) = (o.image.null_margin, o.image.min_q);
+    real(
+        &format!("method.{key}.image.null_margin"),
+        m,
+        (0.0..=10.0).contains(&m),
+        "0 … 10",
+    )?;
+    real(
+        &format!("method.{key}.image.min_q"),
+        q,
+        q.is_finite() && (1.0..=1e12).contains(&q),
+        "1 … 1e12",
+    )?;
+    int_in(
+        &format!("method.{key}.encoder_features"),
+        o.encoder_features,
+        1,
+        MAX_STATE_DIM,
+    )
 }
 
 /// darl-plus's detector on the fixed encoder's features of each frame,
@@ -220,6 +226,68 @@ impl ChangeDetector for EncodedDetector {
     }
 }
 
+/// bada-plus's detector for a run (`fda-plus` uses it too): darl-plus's
+/// on state vectors, [`EncodedDetector`] on images.
+pub fn residual_detector(
+    o: &BadaPlusOptions,
+    ctx: &RunContext<'_>,
+) -> Result<Box<dyn ChangeDetector>> {
+    let opts = o.detector_options();
+    let log = |sd: usize| -> Result<Option<ReplayLog>> {
+        if !o.log_transitions {
+            return Ok(None);
+        }
+        let header = transitions_header(sd, ctx.act_space.flat_dim().max(1));
+        Ok(Some(ReplayLog::open(
+            &ctx.dir.join("transitions.csv"),
+            &header,
+        )?))
+    };
+    if let Space::Box { shape, .. } = ctx.obs_space {
+        if shape.len() == 3 {
+            let enc = FixedEncoder::new(
+                ctx.obs_space,
+                ctx.act_space,
+                o.encoder_features,
+                ctx.seed ^ 0x5eed_f00d,
+            )
+            .map_err(learner_err)?;
+            let z = Space::Box {
+                low: vec![-1.0; o.encoder_features],
+                high: vec![1.0; o.encoder_features],
+                shape: vec![o.encoder_features],
+            };
+            let mut img = opts.clone();
+            img.null_margin = o.image.null_margin;
+            img.confirm = o.image.confirm;
+            img.detector.min_q = o.image.min_q;
+            let inner =
+                DarlPlusDetector::new(&img, &z, ctx.act_space, ctx.seed, log(o.encoder_features)?)?;
+            return Ok(Box::new(EncodedDetector {
+                enc,
+                inner,
+                pool: o.image.pool_episodes,
+                group: Vec::new(),
+                first: None,
+                pooled: 0,
+            }));
+        }
+    }
+    let d = ctx.obs_space.flat_dim();
+    if d > MAX_STATE_DIM {
+        return Err(ExperimentError::Invalid(format!(
+            "bada-plus reads state vectors of at most {MAX_STATE_DIM} values or images (h x w x c); this environment's observations are {d} flat values; allowed: state or image observations (nsrl env list)"
+        )));
+    }
+    Ok(Box::new(DarlPlusDetector::new(
+        &opts,
+        ctx.obs_space,
+        ctx.act_space,
+        ctx.seed,
+        log(d)?,
+    )?))
+}
+
 /// The `bada-plus` method (and `bada-plus-oracle`).
 pub struct BadaPlus;
 
@@ -236,65 +304,7 @@ impl GradientMethodDef for BadaPlus {
         o: &BadaPlusOptions,
         ctx: &RunContext<'_>,
     ) -> Result<Box<dyn ChangeDetector>> {
-        let opts = o.detector_options();
-        let log = |sd: usize| -> Result<Option<ReplayLog>> {
-            if !o.log_transitions {
-                return Ok(None);
-            }
-            let header = transitions_header(sd, ctx.act_space.flat_dim().max(1));
-            Ok(Some(ReplayLog::open(
-                &ctx.dir.join("transitions.csv"),
-                &header,
-            )?))
-        };
-        if let Space::Box { shape, .. } = ctx.obs_space {
-            if shape.len() == 3 {
-                let enc = FixedEncoder::new(
-                    ctx.obs_space,
-                    ctx.act_space,
-                    o.encoder_features,
-                    ctx.seed ^ 0x5eed_f00d,
-                )
-                .map_err(learner_err)?;
-                let z = Space::Box {
-                    low: vec![-1.0; o.encoder_features],
-                    high: vec![1.0; o.encoder_features],
-                    shape: vec![o.encoder_features],
-                };
-                let mut img = opts.clone();
-                img.null_margin = o.image.null_margin;
-                img.confirm = o.image.confirm;
-                img.detector.min_q = o.image.min_q;
-                let inner = DarlPlusDetector::new(
-                    &img,
-                    &z,
-                    ctx.act_space,
-                    ctx.seed,
-                    log(o.encoder_features)?,
-                )?;
-                return Ok(Box::new(EncodedDetector {
-                    enc,
-                    inner,
-                    pool: o.image.pool_episodes,
-                    group: Vec::new(),
-                    first: None,
-                    pooled: 0,
-                }));
-            }
-        }
-        let d = ctx.obs_space.flat_dim();
-        if d > MAX_STATE_DIM {
-            return Err(ExperimentError::Invalid(format!(
-                "bada-plus reads state vectors of at most {MAX_STATE_DIM} values or images (h x w x c); this environment's observations are {d} flat values; allowed: state or image observations (nsrl env list)"
-            )));
-        }
-        Ok(Box::new(DarlPlusDetector::new(
-            &opts,
-            ctx.obs_space,
-            ctx.act_space,
-            ctx.seed,
-            log(d)?,
-        )?))
+        residual_detector(o, ctx)
     }
     fn learner(&self, o: &BadaPlusOptions, ctx: &RunContext<'_>) -> Result<Box<dyn Learner>> {
         bgpg_learner(&o.bgpg, ctx)

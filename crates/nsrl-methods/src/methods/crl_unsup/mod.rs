@@ -207,6 +207,13 @@ impl GradientMethodDef for CrlUnsup {
         Ok(Box::new(EwcAdapter::new(o, learner.params().len())?))
     }
     fn thesis(&self, config: &ExperimentConfig, _: &CrlUnsupOptions, label: &str) -> Thesis {
+        // Tables 5.1 and 5.3 (Chapter 5's experiments).
+        if let Some(f1) = crate::thesis::table5_f1(config, label) {
+            return Thesis {
+                f1: Some(f1),
+                detected: None,
+            };
+        }
         // Table 4.1 (ViZDoom; F1 only).
         if let (Some(col), "crl-unsup") = (table4_col(config), label) {
             return Thesis {

@@ -140,6 +140,7 @@ fn the_detector_joins_its_two_detectors() {
             env_step: 0,
             d_c,
             new_episodes: std::slice::from_ref(&ep),
+            params: &[],
         };
         if det.observe(&ev).unwrap().is_some() {
             declared.push(u);

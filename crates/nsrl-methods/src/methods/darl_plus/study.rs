@@ -114,7 +114,7 @@ fn darl_plus_variants() {
                     let st = ppo.update(&r, &mut NoHook).unwrap();
                     let eps = sp.split(&r);
                     rets.extend(eps.iter().map(|e| e.ret));
-                    let ev = Evidence { update: ppo.updates(), episodes_done: sp.episodes(), env_step: ppo.env_steps(), d_c: st.policy_change(), new_episodes: &eps };
+                    let ev = Evidence { update: ppo.updates(), episodes_done: sp.episodes(), env_step: ppo.env_steps(), d_c: st.policy_change(), new_episodes: &eps, params: ppo.params() };
                     for (k, d) in dets.iter_mut().enumerate() {
                         if d.observe(&ev).unwrap().is_some() {
                             alarms[k].push(sp.episodes());

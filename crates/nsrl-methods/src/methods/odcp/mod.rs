@@ -129,6 +129,13 @@ impl GradientMethodDef for Odcp {
         Ok(Box::new(RestartAdapter::default()))
     }
     fn thesis(&self, config: &ExperimentConfig, _: &OdcpOptions, label: &str) -> Thesis {
+        // Tables 5.1 and 5.3 (Chapter 5's experiments).
+        if let Some(f1) = crate::thesis::table5_f1(config, label) {
+            return Thesis {
+                f1: Some(f1),
+                detected: None,
+            };
+        }
         // Table 4.1 (its corridor and defend cells are lost in the thesis's text).
         if let (Some(col), "odcp") = (table4_col(config), label) {
             return Thesis {

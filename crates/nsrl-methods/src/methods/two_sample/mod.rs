@@ -113,6 +113,13 @@ impl GradientMethodDef for TwoSample {
         Ok(Box::new(RestartAdapter::default()))
     }
     fn thesis(&self, config: &ExperimentConfig, _: &TwoSampleOptions, label: &str) -> Thesis {
+        // Tables 5.1 and 5.3 (Chapter 5's experiments).
+        if let Some(f1) = crate::thesis::table5_f1(config, label) {
+            return Thesis {
+                f1: Some(f1),
+                detected: None,
+            };
+        }
         // Table 4.1.
         let row = match (self.0, label) {
             (WindowTest::Kl, "perm-kl") => [Some(0.70), Some(0.50), Some(0.69), Some(0.50)],
