@@ -60,26 +60,6 @@ pub(super) struct Plan {
     enc: Option<Encoder>,
 }
 
-fn act_f64(a: Activation, z: f64) -> f64 {
-    match a {
-        Activation::Tanh => z.tanh(),
-        Activation::Relu => z.max(0.0),
-    }
-}
-
-fn deriv_f64(a: Activation, h: f64) -> f64 {
-    match a {
-        Activation::Tanh => 1.0 - h * h,
-        Activation::Relu => {
-            if h > 0.0 {
-                1.0
-            } else {
-                0.0
-            }
-        }
-    }
-}
-
 impl Plan {
     /// Reads the plan of `net`'s actor (categorical actions only).
     pub fn new(net: &ActorCritic) -> Result<Self> {
@@ -204,7 +184,7 @@ impl Plan {
             let x: Vec<f64> = match &enc_fwd {
                 Some(f) => f.feats[i * n_in..(i + 1) * n_in]
                     .iter()
-                    .map(|&z| act_f64(self.act, z))
+                    .map(|&z| self.act.apply_f64(z))
                     .collect(),
                 None => obs[i * self.obs_dim..(i + 1) * self.obs_dim]
                     .iter()
@@ -223,7 +203,7 @@ impl Plan {
                         if last {
                             z
                         } else {
-                            act_f64(self.act, z)
+                            self.act.apply_f64(z)
                         }
                     })
                     .collect();
@@ -257,7 +237,7 @@ impl Plan {
                         delta = back
                             .iter()
                             .zip(inp)
-                            .map(|(g, &h)| g * deriv_f64(self.act, h))
+                            .map(|(g, &h)| g * self.act.deriv_from_output_f64(h))
                             .collect();
                     } else if self.enc.is_some() {
                         g_in[(i * d + k) * n_in..][..n_in].copy_from_slice(&back);
@@ -345,8 +325,8 @@ fn encoder_backward(
         let row = &mut jac[q * p..(q + 1) * p];
         let inp = &flat[i * hd.cols..(i + 1) * hd.cols];
         for r in 0..hd.rows {
-            let h = act_f64(act, f.feats[i * hd.rows + r]);
-            let gf = g_in[q * hd.rows + r] * deriv_f64(act, h);
+            let h = act.apply_f64(f.feats[i * hd.rows + r]);
+            let gf = g_in[q * hd.rows + r] * act.deriv_from_output_f64(h);
             row[hd.b + r] = gf;
             if gf == 0.0 {
                 continue;

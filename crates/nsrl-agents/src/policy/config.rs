@@ -24,6 +24,28 @@ impl Activation {
         }
     }
 
+    /// The activation in exact `f64` (DNN2GP's Jacobians).
+    pub(crate) fn apply_f64(self, z: f64) -> f64 {
+        match self {
+            Activation::Tanh => z.tanh(),
+            Activation::Relu => z.max(0.0),
+        }
+    }
+
+    /// [`Activation::deriv_from_output`] in `f64`.
+    pub(crate) fn deriv_from_output_f64(self, h: f64) -> f64 {
+        match self {
+            Activation::Tanh => 1.0 - h * h,
+            Activation::Relu => {
+                if h > 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
     /// `d act(z) / dz` through the activation's output `h = act(z)` (the
     /// hand-written backward passes: fused PPO, TRPO, SAC).
     #[inline]

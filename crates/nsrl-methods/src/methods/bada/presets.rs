@@ -16,9 +16,40 @@ use crate::config::ExperimentConfig;
 use crate::presets::{held_out, Preset};
 use nsrl_envs::schedule::{Schedule, Stage};
 
-/// Chapter 4's scenarios, one row each: env id, the full preset's name and
+/// A ViZDoom scenario's presets: env id, the full preset's name and
 /// description, the quick preset's name and description.
-const SCENARIOS: [(&str, &str, &str, &str, &str); 4] = [
+pub type Scenario = (
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+);
+
+/// Each scenario's full preset (10 seeds, `main`) and quick one (3 seeds,
+/// `quick`), in that order (Chapters 4 and 5).
+pub fn scenario_presets(scenarios: &[Scenario], main: &[&str], quick: &[&str]) -> Vec<Preset> {
+    scenarios
+        .iter()
+        .flat_map(|&(env, name, description, quick_name, quick_description)| {
+            [
+                Preset {
+                    name,
+                    description,
+                    experiments: vec![vizdoom(name, env, 10, main)],
+                },
+                Preset {
+                    name: quick_name,
+                    description: quick_description,
+                    experiments: vec![vizdoom(quick_name, env, 3, quick)],
+                },
+            ]
+        })
+        .collect()
+}
+
+/// Chapter 4's scenarios, one row each.
+const SCENARIOS: [Scenario; 4] = [
     (
         "vizdoom-basic-ns",
         "chapter4-basic",
@@ -92,19 +123,7 @@ pub fn presets() -> Vec<Preset> {
         "bada-plus",
     ];
     let quick = ["ppo", "bgpg", "bada", "bada-plus"];
-    let mut out = Vec::new();
-    for (env, name, description, quick_name, quick_description) in SCENARIOS {
-        out.push(Preset {
-            name,
-            description,
-            experiments: vec![vizdoom(name, env, 10, &main)],
-        });
-        out.push(Preset {
-            name: quick_name,
-            description: quick_description,
-            experiments: vec![vizdoom(quick_name, env, 3, &quick)],
-        });
-    }
+    let mut out = scenario_presets(&SCENARIOS, &main, &quick);
     out.push(Preset {
         name: "chapter4-frequency",
         description: "Table 4.2, Fig. 4.7: basic with 2, 4 and 9 change points; ppo, crl-unsup, bada, bada-plus",

@@ -11,12 +11,11 @@
 //! without the detector's errors.
 
 use crate::config::ExperimentConfig;
-use crate::methods::bada::presets::{frequency, vizdoom};
+use crate::methods::bada::presets::{frequency, scenario_presets, vizdoom, Scenario};
 use crate::presets::{held_out, Preset};
 
-/// Chapter 5's scenarios: env id, the full preset, its description, the
-/// quick preset, its description.
-const SCENARIOS: [(&str, &str, &str, &str, &str); 3] = [
+/// Chapter 5's scenarios, one row each.
+const SCENARIOS: [Scenario; 3] = [
     (
         "vizdoom-basic-ns",
         "chapter5-basic",
@@ -68,19 +67,7 @@ pub fn presets() -> Vec<Preset> {
         "wda",
         "fda-plus",
     ];
-    let mut out = Vec::new();
-    for (env, name, description, quick_name, quick_description) in SCENARIOS {
-        out.push(Preset {
-            name,
-            description,
-            experiments: vec![vizdoom(name, env, 10, &main)],
-        });
-        out.push(Preset {
-            name: quick_name,
-            description: quick_description,
-            experiments: vec![vizdoom(quick_name, env, 3, &main)],
-        });
-    }
+    let mut out = scenario_presets(&SCENARIOS, &main, &main);
     let detectors = [
         "bgpg",
         "crl-unsup",

@@ -118,21 +118,22 @@ fn selection_strategies_keep_their_top_states() {
         .chunks(2)
         .map(|q| 1.0 - q[0] * q[0] - q[1] * q[1])
         .collect();
-    let mut order: Vec<usize> = (0..6).collect();
-    order.sort_by(|&a, &b| lam[b].total_cmp(&lam[a]));
-    let mut top = order[..2].to_vec();
-    top.sort_unstable();
-    assert_eq!(kept(Selection::Boundary, 2), top, "Λ {lam:?}");
+    // The indices of the k highest scores, in rollout order.
+    let top = |score: &[f64], k: usize| {
+        let mut order: Vec<usize> = (0..score.len()).collect();
+        order.sort_by(|&a, &b| score[b].total_cmp(&score[a]));
+        let mut t = order[..k].to_vec();
+        t.sort_unstable();
+        t
+    };
+    assert_eq!(kept(Selection::Boundary, 2), top(&lam, 2), "Λ {lam:?}");
     // Λ + |R|.
     let c: Vec<f64> = lam
         .iter()
         .zip(returns)
         .map(|(l, r)| l + f64::from(r).abs())
         .collect();
-    order.sort_by(|&a, &b| c[b].total_cmp(&c[a]));
-    let mut top = order[..3].to_vec();
-    top.sort_unstable();
-    assert_eq!(kept(Selection::BoundaryReward, 3), top);
+    assert_eq!(kept(Selection::BoundaryReward, 3), top(&c, 3));
     // Reservoir: 4 distinct states, the same ones for the same seed.
     let a = kept(Selection::Reservoir, 4);
     assert_eq!(a.len(), 4);
