@@ -90,6 +90,40 @@ pub(crate) fn ck<E: std::fmt::Display>(e: E) -> AgentError {
     AgentError::Checkpoint(e.to_string())
 }
 
+/// A ChaCha8 generator's full state (seed, stream, word position), so a
+/// loaded learner draws the numbers the saved one would have.
+#[derive(Serialize, Deserialize)]
+pub(crate) struct RngState {
+    seed: Vec<u8>,
+    stream: u64,
+    /// A `u128` as decimal text (JSON numbers are `f64`).
+    word_pos: String,
+}
+
+impl RngState {
+    /// The state of `r`.
+    pub(crate) fn of(r: &ChaCha8Rng) -> Self {
+        RngState {
+            seed: r.get_seed().to_vec(),
+            stream: r.get_stream(),
+            word_pos: r.get_word_pos().to_string(),
+        }
+    }
+
+    /// A generator in this state.
+    pub(crate) fn rng(&self) -> Result<ChaCha8Rng> {
+        let seed: [u8; 32] = self
+            .seed
+            .as_slice()
+            .try_into()
+            .map_err(|_| ck("an RNG seed must have 32 bytes"))?;
+        let mut r = ChaCha8Rng::from_seed(seed);
+        r.set_stream(self.stream);
+        r.set_word_pos(self.word_pos.parse::<u128>().map_err(ck)?);
+        Ok(r)
+    }
+}
+
 /// A tensor to write: `(name, shape, little-endian f32 bytes)`.
 pub(crate) type NamedBytes = (String, Vec<usize>, Vec<u8>);
 
@@ -105,24 +139,47 @@ pub(crate) fn write_file<S: Serialize>(
     state: &S,
     extra: &serde_json::Value,
 ) -> Result<()> {
-    for (name, shape, v) in tensors {
-        if shape.iter().product::<usize>() != v.len() {
-            return Err(AgentError::Length {
-                what: format!("extra tensor {name}"),
-                expected: shape.iter().product(),
-                got: v.len(),
-            });
-        }
-        named.push((format!("extra.{name}"), shape.clone(), bytes(v)));
-    }
+    named.extend(extra_named(tensors)?);
+    let typed = named
+        .into_iter()
+        .map(|(n, s, b)| (n, Dtype::F32, s, b))
+        .collect();
+    write_typed(path, typed, key, state, extra)
+}
+
+/// The caller's tensors as `extra.<name>` tensors to write (each checked
+/// against its shape).
+pub(crate) fn extra_named(tensors: &[ExtraTensor]) -> Result<Vec<NamedBytes>> {
+    tensors
+        .iter()
+        .map(|(name, shape, v)| {
+            if shape.iter().product::<usize>() != v.len() {
+                return Err(AgentError::Length {
+                    what: format!("extra tensor {name}"),
+                    expected: shape.iter().product(),
+                    got: v.len(),
+                });
+            }
+            Ok((format!("extra.{name}"), shape.clone(), bytes(v)))
+        })
+        .collect()
+}
+
+/// A tensor of any dtype to write: `(name, dtype, shape, little-endian bytes)`.
+pub(crate) type TypedBytes = (String, Dtype, Vec<usize>, Vec<u8>);
+
+/// [`write_file`] for tensors of any dtype (PlaNet's replay stores its
+/// quantised frames as `U8`), without caller tensors.
+pub(crate) fn write_typed<S: Serialize>(
+    path: &Path,
+    named: Vec<TypedBytes>,
+    key: &str,
+    state: &S,
+    extra: &serde_json::Value,
+) -> Result<()> {
     let views = named
         .iter()
-        .map(|(n, s, b)| {
-            Ok((
-                n.clone(),
-                TensorView::new(Dtype::F32, s.clone(), b).map_err(ck)?,
-            ))
-        })
+        .map(|(n, d, s, b)| Ok((n.clone(), TensorView::new(*d, s.clone(), b).map_err(ck)?)))
         .collect::<Result<Vec<_>>>()?;
     let mut meta = HashMap::new();
     meta.insert(key.to_string(), serde_json::to_string(state).map_err(ck)?);

@@ -45,6 +45,7 @@ pub mod init;
 pub mod layout;
 pub mod learner;
 pub mod loss;
+pub mod planet;
 pub mod policy;
 pub mod ppo;
 pub mod rollout;

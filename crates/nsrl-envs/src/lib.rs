@@ -23,7 +23,8 @@
 //! ```
 //!
 //! Modules: [`env`](mod@env) (the trait), [`space`], [`counter`] (the
-//! shared schedule counter), [`classic`] (native environments), [`params`]
+//! shared schedule counter), [`classic`] (native environments),
+//! [`control`] (native dm_control cartpole with pixels), [`params`]
 //! (hidden-parameter tables), [`schedule`] (the hidden schedule and its
 //! wrapper), [`wrappers`] (`TimeLimit`, `EpisodeStatistics`), [`vector`]
 //! (vector envs, same-step autoreset), [`registry`] (ids and presets),
@@ -38,12 +39,13 @@
 //! 1. [`space`] (with [`Action`]) and [`counter`] use no other module;
 //! 2. [`env`](mod@env) uses `space`, `counter`;
 //! 3. [`params`] uses `env`;
-//! 4. [`classic`] uses `env`, `params`, `space`; [`wrappers`], [`pixels`]
+//! 4. [`classic`] uses `env`, `params`, `space`; [`control`] uses
+//!    `classic` (its step helpers), `env`, `params`, `space`; [`wrappers`], [`pixels`]
 //!    and [`checker`] use `env`, `space`; [`vector`] uses `env`, `space`,
 //!    `counter`;
 //! 5. [`schedule`] uses `env`, `params`, `counter`;
 //! 6. [`gym`] uses `env`, `params`, `schedule`, `space`, `vector`;
-//! 7. [`registry`] uses `classic`, `env`, `gym`, `schedule`, `space`,
+//! 7. [`registry`] uses `classic`, `control`, `env`, `gym`, `schedule`, `space`,
 //!    `vector`, `wrappers` (and defines [`SyncVectorEnv::make`] and
 //!    [`SyncVectorEnv::make_with`]).
 //!
@@ -55,6 +57,7 @@
 
 pub mod checker;
 pub mod classic;
+pub mod control;
 pub mod counter;
 pub mod env;
 pub mod gym;

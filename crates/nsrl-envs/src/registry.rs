@@ -17,6 +17,19 @@
 //! | `mountaincar` | MountainCar-v0 (200-step limit) |
 //! | `mountaincar-continuous` | MountainCarContinuous-v0 (999-step limit) |
 //! | `pendulum` | Pendulum-v1 (200-step limit) |
+//! | `dmc-cartpole-balance`, `dmc-cartpole-swingup` | dm_control cartpole (native [`crate::control`]), 64×64×3 pixels, stationary (1000-step limit) |
+//! | `dmc-cartpole-balance-ns`, `dmc-cartpole-swingup-ns` | the same with the skybox RGB (102,153,204) → (26,26,26) at episode 100 of 200 (balance) / 150 of 300 (swingup) |
+//! | `…-32` of the four above | the same at 32×32×3 pixels |
+//! | `dmc-cartpole-balance-state`, `dmc-cartpole-swingup-state` | stationary, dm_control's 5-d state observation instead of pixels |
+//!
+//! The `-ns` change points put the one change in the middle of training
+//! (§6.4: "a change point is set at the middle stage of training"), after
+//! PlaNet has converged on the first stage: Table 6.3 gives PlaNet/LLCD
+//! 4.8·10⁴ steps to converge on balance and 1.2·10⁵ on swingup, i.e. 48 and
+//! 120 episodes of 1000 environment steps, so the first stage lasts 100
+//! (balance) and 150 (swingup) episodes and the preset total is twice that.
+//! Image size is chosen by the id (`-32`); [`EnvOverrides`] has no image
+//! size.
 //!
 //! The change-frequency presets keep the thesis's 1500-episode budget and
 //! split it into equal stages, so more change points mean shorter stages
@@ -37,6 +50,8 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::classic::{Acrobot, CartPole, ContinuousMountainCar, MountainCar, Pendulum};
+use crate::control::cartpole::EPISODE_STEPS;
+use crate::control::{DmcCartpole, ObsKind, Task};
 use crate::env::{Env, EnvError, HiddenParam};
 use crate::schedule::{Schedule, ScheduledEnv, Stage};
 use crate::space::Space;
@@ -44,7 +59,7 @@ use crate::vector::SyncVectorEnv;
 use crate::wrappers::TimeLimit;
 
 /// The native ids with a one-line description each.
-pub const NATIVE_IDS: [(&str, &str); 9] = [
+pub const NATIVE_IDS: [(&str, &str); 19] = [
     ("cartpole", "CartPole-v1 (Gymnasium dynamics), stationary"),
     (
         "cartpole-ns",
@@ -60,7 +75,69 @@ pub const NATIVE_IDS: [(&str, &str); 9] = [
     ("mountaincar", "MountainCar-v0 (Gymnasium dynamics)"),
     ("mountaincar-continuous", "MountainCarContinuous-v0 (Gymnasium dynamics)"),
     ("pendulum", "Pendulum-v1 (Gymnasium dynamics)"),
+    (
+        "dmc-cartpole-balance",
+        "dm_control cartpole-balance (native MuJoCo-equivalent physics), 64x64x3 pixels, stationary",
+    ),
+    (
+        "dmc-cartpole-swingup",
+        "dm_control cartpole-swingup (native MuJoCo-equivalent physics), 64x64x3 pixels, stationary",
+    ),
+    (
+        "dmc-cartpole-balance-ns",
+        "dm_control cartpole-balance, 64x64x3 pixels, skybox RGB (102,153,204) -> (26,26,26) at episode 100 of 200",
+    ),
+    (
+        "dmc-cartpole-swingup-ns",
+        "dm_control cartpole-swingup, 64x64x3 pixels, skybox RGB (102,153,204) -> (26,26,26) at episode 150 of 300",
+    ),
+    ("dmc-cartpole-balance-32", "dmc-cartpole-balance at 32x32x3 pixels"),
+    ("dmc-cartpole-swingup-32", "dmc-cartpole-swingup at 32x32x3 pixels"),
+    ("dmc-cartpole-balance-ns-32", "dmc-cartpole-balance-ns at 32x32x3 pixels"),
+    ("dmc-cartpole-swingup-ns-32", "dmc-cartpole-swingup-ns at 32x32x3 pixels"),
+    (
+        "dmc-cartpole-balance-state",
+        "dm_control cartpole-balance, 5-d state observation (x, cos, sin, x_dot, theta_dot), stationary",
+    ),
+    (
+        "dmc-cartpole-swingup-state",
+        "dm_control cartpole-swingup, 5-d state observation (x, cos, sin, x_dot, theta_dot), stationary",
+    ),
 ];
+
+/// The skybox colours of the `dmc-cartpole-*-ns` presets: dm_control's
+/// (102, 153, 204), then the darkest level of Fig. 6.11, (26, 26, 26).
+pub fn skybox_stages() -> [Stage; 2] {
+    let st = |r, g, b| Stage::new(&[("skybox_r", r), ("skybox_g", g), ("skybox_b", b)]);
+    [st(102.0, 153.0, 204.0), st(26.0, 26.0, 26.0)]
+}
+
+/// How a `dmc-cartpole-*` id is made: the task, the observation (`None`
+/// for state, else the image side) and, for `-ns`, `(change point, total)`
+/// in episodes.
+type DmcConfig = (Task, Option<usize>, Option<(u64, u64)>);
+
+/// The configuration of a `dmc-cartpole-*` id (`None` for other ids).
+fn dmc_config(id: &str) -> Option<DmcConfig> {
+    let rest = id.strip_prefix("dmc-cartpole-")?;
+    let (task, rest) = if let Some(r) = rest.strip_prefix("balance") {
+        (Task::Balance, r)
+    } else {
+        (Task::Swingup, rest.strip_prefix("swingup")?)
+    };
+    let change = match task {
+        Task::Balance => (100, 200),
+        Task::Swingup => (150, 300),
+    };
+    Some(match rest {
+        "" => (task, Some(64), None),
+        "-ns" => (task, Some(64), Some(change)),
+        "-32" => (task, Some(32), None),
+        "-ns-32" => (task, Some(32), Some(change)),
+        "-state" => (task, None, None),
+        _ => return None,
+    })
+}
 
 /// The three stages of Table 3.1 for CartPole: (gravity, masspole, force_mag).
 pub fn cartpole_stages() -> [Stage; 3] {
@@ -76,7 +153,15 @@ pub fn preset_schedule(id: &str) -> Option<Schedule> {
         "cartpole-ns" | "cartpole-ns-3" => (&[0, 1, 2], 500),
         "cartpole-ns-5" => (&[0, 1, 0, 1, 0], 300),
         "cartpole-ns-10" => (&[2, 1, 0, 2, 1, 2, 0, 2, 0, 1], 150),
-        _ => return None,
+        _ => {
+            let (_, _, change) = dmc_config(id)?;
+            let (at, total) = change?;
+            return Some(Schedule::episodes(
+                skybox_stages().to_vec(),
+                vec![at],
+                Some(total),
+            ));
+        }
     };
     Schedule::from_pattern(&stages, pattern, per_stage).ok()
 }
@@ -176,7 +261,15 @@ fn native(id: &str, seed: u64, limit: Option<u64>) -> Option<Box<dyn Env>> {
             Box::new(TimeLimit::new(ContinuousMountainCar::new(seed), lim(999)))
         }
         "pendulum" => Box::new(TimeLimit::new(Pendulum::new(seed), lim(200))),
-        _ => return None,
+        _ => {
+            let (task, side, _) = dmc_config(id)?;
+            let obs = match side {
+                Some(s) => ObsKind::pixels(s, s).expect("registered image sizes are valid"),
+                None => ObsKind::State,
+            };
+            let env = DmcCartpole::new(task, obs, seed).with_id(id);
+            Box::new(TimeLimit::new(env, lim(EPISODE_STEPS)))
+        }
     })
 }
 

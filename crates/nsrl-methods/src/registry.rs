@@ -12,8 +12,8 @@ use crate::gradient::Gradient;
 use crate::method::{MethodDef, OracleMode};
 use crate::methods::darl::Mode;
 use crate::methods::{
-    bada, bada_plus, bgpg, cagrad, crl_unsup, darl, darl_plus, fda, fda_plus, gem, odcp, pc,
-    pcgrad, ppo, restart, trpo, two_sample,
+    bada, bada_plus, bgpg, cagrad, crl_unsup, darl, darl_plus, fda, fda_plus, gem, llcd, odcp, pc,
+    pcgrad, planet, ppo, restart, trpo, two_sample,
 };
 use crate::presets::{self, Preset};
 
@@ -82,6 +82,8 @@ impl Registry {
             .with(Gradient(fda::Fda(fda::Variant::Frcl)))
             .with(Gradient(fda::Fda(fda::Variant::Fromp)))
             .with(Gradient(fda_plus::FdaPlus))
+            .with(planet::PlanetMethod)
+            .with(llcd::Llcd)
     }
 
     /// This registry with one more method (replacing one of the same name).

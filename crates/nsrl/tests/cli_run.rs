@@ -506,3 +506,59 @@ fn defect3_change_points_past_the_budget_are_never_silent() {
     );
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn chapter6_bad_input_names_the_cause() {
+    // Issue 13: a skybox colour out of range, an unknown dmc task, a pixel
+    // method on a state env, and a PlaNet option out of range each give one
+    // line and exit code 2.
+    let d = tmp("chapter6");
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("c6.toml");
+    let exp = |env: &str, method: &str, extra: &str| {
+        format!("name = \"c6\"\nenv = \"{env}\"\nepisodes = 10\nseeds = 1\nmethods = [\"{method}\"]\n{extra}")
+    };
+    for (text, needles) in [
+        (
+            exp(
+                "dmc-cartpole-balance-32",
+                "llcd",
+                "[env_overrides.params]\nskybox_r = 300.0\n",
+            ),
+            &["skybox_r", "[0, 255]"][..],
+        ),
+        (
+            exp("dmc-cartpole-balanse-32", "planet", ""),
+            &["dmc-cartpole-balanse-32", "dmc-cartpole-balance-32"][..],
+        ),
+        (
+            exp("cartpole", "planet", ""),
+            &["planet needs image observations", "[32, 32, c]"][..],
+        ),
+        (
+            exp(
+                "dmc-cartpole-balance-32",
+                "llcd",
+                "[method.llcd.planet]\nbit_depth = 9\n",
+            ),
+            &["method.llcd.planet.bit_depth", "1..=8"][..],
+        ),
+    ] {
+        std::fs::write(&f, text).unwrap();
+        let out = d.join("out");
+        let _ = std::fs::remove_dir_all(&out);
+        let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(e.trim().lines().count(), 1, "{e}");
+        for n in needles {
+            assert!(e.contains(n), "{e} lacks {n}");
+        }
+    }
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -112,6 +112,11 @@ impl Module for ThesisEncoder {
 /// 2, no padding, ReLU after each, flattened (a 3×64×64 image gives
 /// 256×2×2 = 1024 features, PlaNet's embedding; no linear layer, as in
 /// Kaixhin/PlaNet when the embedding size is 1024). Variables `conv1`..`conv4`.
+///
+/// [`PlanetEncoder::with_depth`] scales the channels (`depth` × 1-2-4-8, as
+/// Dreamer's `cnn_depth`) and takes 32×32 images too: nsrl's quick-run
+/// geometry, which drops the first layer (32 → 15 → 6 → 2 with `depth` ×
+/// 2-4-8, so the embedding is `depth`·8·2·2 either way, 1024 at depth 32).
 #[derive(Clone, Debug)]
 pub struct PlanetEncoder {
     convs: Vec<Conv2d>,
@@ -126,16 +131,42 @@ impl PlanetEncoder {
     /// Builds the encoder for images of shape `in_shape = (c, h, w)` (PlaNet:
     /// 3×64×64); `h` and `w` must be at least 46 so the last layer has output.
     pub fn new(vb: VarBuilder, in_shape: (usize, usize, usize)) -> Result<Self> {
+        Self::build(vb, in_shape, &Self::CHANNELS)
+    }
+
+    /// PlaNet's encoder with `depth` × (1, 2, 4, 8) channels for a
+    /// `c`×64×64 image, or `depth` × (2, 4, 8) for a `c`×32×32 one
+    /// (variables `conv1`.. in both).
+    pub fn with_depth(
+        vb: VarBuilder,
+        in_shape: (usize, usize, usize),
+        depth: usize,
+    ) -> Result<Self> {
+        let chans: Vec<usize> = match (in_shape.1, in_shape.2) {
+            (64, 64) => [1, 2, 4, 8].iter().map(|m| m * depth).collect(),
+            (32, 32) => [2, 4, 8].iter().map(|m| m * depth).collect(),
+            _ => bail!("PlanetEncoder: images must be 64×64 or 32×32, got {in_shape:?}"),
+        };
+        if depth == 0 {
+            bail!("PlanetEncoder: depth must be positive");
+        }
+        Self::build(vb, in_shape, &chans)
+    }
+
+    fn build(vb: VarBuilder, in_shape: (usize, usize, usize), chans: &[usize]) -> Result<Self> {
         let (mut ch, mut h, mut w) = in_shape;
         let cfg = Conv2dConfig {
             stride: 2,
             padding: 0,
             bias: true,
         };
-        let mut convs = Vec::with_capacity(4);
-        for (i, &out) in Self::CHANNELS.iter().enumerate() {
+        let mut convs = Vec::with_capacity(chans.len());
+        for (i, &out) in chans.iter().enumerate() {
             if h < 4 || w < 4 || ch == 0 {
-                bail!("PlanetEncoder: input {in_shape:?} is too small for 4 stride-2 k4 convs (need h, w >= 46)");
+                bail!(
+                    "PlanetEncoder: input {in_shape:?} is too small for {} stride-2 k4 convs",
+                    chans.len()
+                );
             }
             convs.push(Conv2d::new(
                 vb.pp(format!("conv{}", i + 1)),
@@ -182,10 +213,15 @@ impl Module for PlanetEncoder {
 /// 128-64-32-`out_channels` with kernels 5, 5, 6, 6, stride 2, ReLU between
 /// them and none after the last: 1×1 → 5×5 → 13×13 → 30×30 → 64×64.
 /// Variables `fc`, `deconv1`..`deconv4`.
+///
+/// [`PlanetDecoder::with_depth`] scales the widths (dense `depth`·32,
+/// transposed convolutions `depth` × 4-2-1) and makes 32×32 images too
+/// (`depth` × 2-1 then `out_channels`, kernels 5, 6, 6: 1 → 5 → 14 → 32).
 #[derive(Clone, Debug)]
 pub struct PlanetDecoder {
     fc: Linear,
     deconvs: Vec<ConvTranspose2d>,
+    embed: usize,
 }
 
 impl PlanetDecoder {
@@ -195,32 +231,45 @@ impl PlanetDecoder {
     /// Builds the decoder from `in_dim` latent features (PlaNet: belief 200 +
     /// state 30) to `out_channels` × 64 × 64 images.
     pub fn new(vb: VarBuilder, in_dim: usize, out_channels: usize) -> Result<Self> {
-        if in_dim == 0 || out_channels == 0 {
+        Self::with_depth(vb, in_dim, out_channels, 32, 64)
+    }
+
+    /// PlaNet's decoder with widths scaled by `depth` (32: PlaNet's), making
+    /// `out_channels` × `size` × `size` images (`size` 64 or 32).
+    pub fn with_depth(
+        vb: VarBuilder,
+        in_dim: usize,
+        out_channels: usize,
+        depth: usize,
+        size: usize,
+    ) -> Result<Self> {
+        if in_dim == 0 || out_channels == 0 || depth == 0 {
             bail!(
-                "PlanetDecoder: in_dim {in_dim} and out_channels {out_channels} must be positive"
+                "PlanetDecoder: in_dim {in_dim}, out_channels {out_channels} and depth {depth} must be positive"
             );
         }
-        let fc = linear(in_dim, Self::EMBED, vb.pp("fc"))?;
+        let embed = 32 * depth;
+        let (chans, kernels): (Vec<usize>, Vec<usize>) = match size {
+            64 => (
+                vec![embed, 4 * depth, 2 * depth, depth, out_channels],
+                vec![5, 5, 6, 6],
+            ),
+            32 => (vec![embed, 2 * depth, depth, out_channels], vec![5, 6, 6]),
+            _ => bail!("PlanetDecoder: images must be 64×64 or 32×32, got size {size}"),
+        };
+        let fc = linear(in_dim, embed, vb.pp("fc"))?;
         let cfg = ConvTranspose2dConfig {
             stride: 2,
             padding: 0,
             output_padding: 0,
             bias: true,
         };
-        let chans = [Self::EMBED, 128, 64, 32, out_channels];
-        let kernels = [5, 5, 6, 6];
-        let mut deconvs = Vec::with_capacity(4);
-        for i in 0..4 {
+        let mut deconvs = Vec::with_capacity(kernels.len());
+        for (i, &k) in kernels.iter().enumerate() {
             let vbi = vb.pp(format!("deconv{}", i + 1));
-            deconvs.push(ConvTranspose2d::new(
-                vbi,
-                chans[i],
-                chans[i + 1],
-                kernels[i],
-                cfg,
-            )?);
+            deconvs.push(ConvTranspose2d::new(vbi, chans[i], chans[i + 1], k, cfg)?);
         }
-        Ok(Self { fc, deconvs })
+        Ok(Self { fc, deconvs, embed })
     }
 
     /// The same decoder running on the given convolution implementation.
@@ -233,7 +282,7 @@ impl PlanetDecoder {
 impl Module for PlanetDecoder {
     fn forward(&self, z: &Tensor) -> Result<Tensor> {
         let b = z.dim(0)?;
-        let mut h = self.fc.forward(z)?.reshape((b, Self::EMBED, 1, 1))?;
+        let mut h = self.fc.forward(z)?.reshape((b, self.embed, 1, 1))?;
         let last = self.deconvs.len() - 1;
         for (i, d) in self.deconvs.iter().enumerate() {
             let act = if i < last {

@@ -18,8 +18,6 @@
 
 use std::path::Path;
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use safetensors::tensor::Dtype;
 use serde::{Deserialize, Serialize};
 
@@ -27,39 +25,9 @@ use super::{Sac, SacConfig};
 use crate::adam::Adam;
 use crate::checkpoint::{
     bytes, ck, extra_tensors, floats, read_file, space_from_toml, space_toml, write_file,
-    ExtraTensor, NamedBytes, ReadFile, FORMAT,
+    ExtraTensor, NamedBytes, ReadFile, RngState, FORMAT,
 };
 use crate::error::{AgentError, Result};
-
-#[derive(Serialize, Deserialize)]
-struct RngState {
-    seed: Vec<u8>,
-    stream: u64,
-    /// A `u128` as decimal text (JSON numbers are `f64`).
-    word_pos: String,
-}
-
-impl RngState {
-    fn of(r: &ChaCha8Rng) -> Self {
-        RngState {
-            seed: r.get_seed().to_vec(),
-            stream: r.get_stream(),
-            word_pos: r.get_word_pos().to_string(),
-        }
-    }
-
-    fn rng(&self) -> Result<ChaCha8Rng> {
-        let seed: [u8; 32] = self
-            .seed
-            .as_slice()
-            .try_into()
-            .map_err(|_| ck("an RNG seed must have 32 bytes"))?;
-        let mut r = ChaCha8Rng::from_seed(seed);
-        r.set_stream(self.stream);
-        r.set_word_pos(self.word_pos.parse::<u128>().map_err(ck)?);
-        Ok(r)
-    }
-}
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

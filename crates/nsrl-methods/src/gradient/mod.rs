@@ -257,6 +257,30 @@ pub fn learner_err(e: impl std::fmt::Display) -> ExperimentError {
     ExperimentError::Invalid(format!("learner: {e}"))
 }
 
+/// A learner config error (field `<prefix>.<name>`, e.g. `trpo.cg_damping`)
+/// as the experiment's, its field under `method.<key>` (any other error as
+/// [`learner_err`]).
+pub fn options_err(key: &str, prefix: &str, e: nsrl_agents::AgentError) -> ExperimentError {
+    match e {
+        nsrl_agents::AgentError::Config {
+            field,
+            value,
+            allowed,
+        } => ExperimentError::Config {
+            field: format!(
+                "method.{key}.{}",
+                field
+                    .strip_prefix(prefix)
+                    .and_then(|f| f.strip_prefix('.'))
+                    .unwrap_or(&field)
+            ),
+            value,
+            allowed,
+        },
+        other => learner_err(other),
+    }
+}
+
 /// The per-update metrics of a gradient method (`updates.csv` columns).
 pub const METRICS: [&str; 9] = [
     "losses/policy_loss",

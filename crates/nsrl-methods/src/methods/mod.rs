@@ -20,6 +20,8 @@
 //! | [`two_sample`] (`perm-kl`, `wmmd`) | k-NN KL / weighted MMD test on BADA's windows | restart |
 //! | [`fda`] (`fda`, `fda-r`, `wda`, `frcl`, `fromp`) | DNN2GP surprise (W₂ / sym. KL / Euclidean) + Welch (Alg. 5) | functional regulariser on a representative memory (Eq. 5.14), restart, or weight-space regulariser; BGPG |
 //! | [`fda_plus`] | bada-plus's dynamics-residual detector | as `fda` |
+//! | [`llcd`] | BOCPD on PlaNet's posterior latents (Alg. 6's window rule) | KL of the posterior towards BOCPD's predictive (Eq. 6.12–6.14) |
+//! | [`planet`] | none | none (the PlaNet learner, `[method.planet]`; Chapter 6's baseline) |
 //!
 //! Any method with a detector also runs in **oracle mode** with the suffix
 //! `-oracle` (`darl-oracle`, `crl-unsup-oracle`, ...): the detector is
@@ -36,10 +38,12 @@ pub mod darl_plus;
 pub mod fda;
 pub mod fda_plus;
 pub mod gem;
+pub mod llcd;
 pub mod memory;
 pub mod odcp;
 pub mod pc;
 pub mod pcgrad;
+pub mod planet;
 pub mod ppo;
 pub mod restart;
 pub mod surgery;

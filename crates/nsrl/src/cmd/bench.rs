@@ -19,6 +19,8 @@ pub enum BenchCmd {
     Conv(super::conv::BenchArgs),
     /// FDA's DNN2GP pass (per-sample Jacobians + kernels) beside PyTorch's.
     Dnn2gp(super::dnn2gp::BenchArgs),
+    /// PlaNet's world-model update and CEM plan beside PyTorch's.
+    Planet(super::planet::BenchArgs),
     /// nsrl's PPO against SB3's committed numbers on cartpole-ns (reward).
     Baseline(super::baseline::BaselineArgs),
 }
@@ -32,6 +34,34 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
         BenchCmd::Detect(a) => super::detect::bench(a),
         BenchCmd::Conv(a) => super::conv::bench(a),
         BenchCmd::Dnn2gp(a) => super::dnn2gp::bench(a),
+        BenchCmd::Planet(a) => super::planet::bench(a),
         BenchCmd::Baseline(a) => super::baseline::bench(a),
     }
+}
+
+/// Runs the PyTorch side of a benchmark: `scripts/<script> --bench <args>`
+/// with `NSRL_PYTHON` (default `python3`), and parses the JSON it prints.
+/// Errors say that `--torch false` skips it.
+pub fn torch_timing(script: &str, args: &[&str]) -> anyhow::Result<serde_json::Value> {
+    use anyhow::Context;
+    let python = std::env::var("NSRL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let path = format!("{}/../../scripts/{script}", env!("CARGO_MANIFEST_DIR"));
+    let res = std::process::Command::new(&python)
+        .arg(&path)
+        .arg("--bench")
+        .args(args)
+        .output()
+        .with_context(|| {
+            format!("running {python} for the PyTorch timing (--torch false skips it)")
+        })?;
+    if !res.status.success() {
+        anyhow::bail!(
+            "the PyTorch timing failed (--torch false skips it): {}",
+            String::from_utf8_lossy(&res.stderr)
+                .lines()
+                .last()
+                .unwrap_or("no output")
+        );
+    }
+    serde_json::from_slice(&res.stdout).context("the PyTorch timing printed no JSON")
 }

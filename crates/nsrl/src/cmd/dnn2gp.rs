@@ -14,7 +14,6 @@
 
 use std::time::Instant;
 
-use anyhow::Context;
 use clap::Args;
 use nsrl_agents::dnn2gp::Dnn2Gp;
 use nsrl_agents::policy::{ActorCritic, EncoderKind, NetConfig};
@@ -100,28 +99,8 @@ pub fn bench(a: BenchArgs) -> anyhow::Result<()> {
         "nsrl_conv_f64_ms": conv_ms,
     });
     if a.torch {
-        let python = std::env::var("NSRL_PYTHON").unwrap_or_else(|_| "python3".into());
-        let script = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scripts/gen_dnn2gp_reference.py"
-        );
-        let res = std::process::Command::new(&python)
-            .args([script, "--bench", "--iters", &a.iters.to_string()])
-            .output()
-            .with_context(|| {
-                format!("running {python} for the PyTorch timing (--torch false skips it)")
-            })?;
-        if !res.status.success() {
-            anyhow::bail!(
-                "the PyTorch timing failed (--torch false skips it): {}",
-                String::from_utf8_lossy(&res.stderr)
-                    .lines()
-                    .last()
-                    .unwrap_or("no output")
-            );
-        }
-        let t: serde_json::Value =
-            serde_json::from_slice(&res.stdout).context("the PyTorch timing printed no JSON")?;
+        let iters = a.iters.to_string();
+        let t = super::bench::torch_timing("gen_dnn2gp_reference.py", &["--iters", &iters])?;
         let ratio = |ours: f64, key: &str| t[key].as_f64().map(|v| ours / v);
         out["torch"] = t.clone();
         out["mlp_over_torch_f64"] = ratio(mlp_ms, "mlp_f64_ms").into();

@@ -20,6 +20,7 @@ pub mod dnn2gp;
 pub mod env;
 pub mod eval;
 pub mod learners;
+pub mod planet;
 pub mod run;
 pub mod run_task;
 pub mod stat;

@@ -22,8 +22,9 @@ pub struct TrainArgs {
     /// Environment id (see `nsrl env list`).
     #[arg(long)]
     pub env: Option<String>,
-    /// Learner: ppo or sac (SAC's hyperparameters: the `[sac]` table of
-    /// --config, SB3's defaults otherwise).
+    /// Learner: ppo, sac or planet (SAC's and PlaNet's hyperparameters: the
+    /// `[sac]` and `[planet]` tables of --config; SB3's and PlaNet's defaults
+    /// otherwise).
     #[arg(long)]
     pub algo: Option<String>,
     /// Hyperparameter preset: sb3, cleanrl or thesis (default sb3).

@@ -25,11 +25,12 @@ mod tests;
 
 use nsrl_agents::learner::Learner;
 use nsrl_agents::trpo::{Trpo as TrpoLearner, TrpoConfig};
-use nsrl_agents::AgentError;
 
 use crate::config::ExperimentConfig;
-use crate::error::{ExperimentError, Result};
-use crate::gradient::{learner_err, Adapter, GradientMethodDef, MethodOptions, NoAdapter};
+use crate::error::Result;
+use crate::gradient::{
+    learner_err, options_err, Adapter, GradientMethodDef, MethodOptions, NoAdapter,
+};
 use crate::method::{OracleMode, RunContext};
 
 /// The `trpo` method.
@@ -37,21 +38,7 @@ pub struct Trpo;
 
 impl MethodOptions for TrpoConfig {
     fn check(&self, key: &str) -> Result<()> {
-        TrpoConfig::check(self).map_err(|e| match e {
-            AgentError::Config {
-                field,
-                value,
-                allowed,
-            } => ExperimentError::Config {
-                field: format!(
-                    "method.{key}.{}",
-                    field.strip_prefix("trpo.").unwrap_or(&field)
-                ),
-                value,
-                allowed,
-            },
-            other => learner_err(other),
-        })
+        TrpoConfig::check(self).map_err(|e| options_err(key, "trpo", e))
     }
 }
 

@@ -36,6 +36,17 @@
 //! [`SAC_UPDATE_STEPS`] vector-env steps (each with its gradient steps), and
 //! its `updates.csv` row holds [`SAC_METRICS`] of the last gradient step.
 //!
+//! **PlaNet** (`algo = "planet"`, hyperparameters in the `[planet]` table,
+//! PlaNet's defaults where absent — about 30 s per update on one core
+//! here: see `nsrl bench planet`, and the `quick` sizes in
+//! [`nsrl_agents::planet::PlanetConfig::quick`]). PlaNet trains per
+//! episode: one "update" of the run folder is one episode of
+//! [`nsrl_agents::planet::Planet::train_episode`] (its model updates, then
+//! one planned episode; a random one for the seed episodes) with the mean
+//! losses of its updates as [`PLANET_METRICS`]. It steps one environment,
+//! not a vector env; its checkpoint (taken between episodes) holds the
+//! replay, and resuming replays the action log with PlaNet's action repeat.
+//!
 //! [`Env`]: nsrl_envs::Env
 
 use std::collections::VecDeque;
@@ -43,10 +54,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nsrl_agents::hook::NoHook;
-use nsrl_agents::ppo::{LrHorizon, Ppo, PpoConfig, UpdateStats, PRESETS};
+use nsrl_agents::planet::{ModelLosses, PlanetConfig};
+use nsrl_agents::ppo::{Ppo, PpoConfig, UpdateStats, PRESETS};
 use nsrl_agents::sac::{Sac, SacConfig};
 use nsrl_agents::AgentError;
-use nsrl_envs::{SyncVectorEnv, VectorEnv};
+use nsrl_envs::VectorEnv;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ExperimentError, Result};
@@ -58,9 +70,22 @@ pub const MAX_STEPS: u64 = 10_000_000_000;
 /// The largest episode budget of a run.
 pub const MAX_EPISODES: u64 = 100_000_000;
 
-/// The learners `nsrl train --algo` accepts.
-pub const ALGOS: [&str; 2] = ["ppo", "sac"];
+mod build;
+mod planet;
+mod sac;
 
+pub use build::build;
+use build::{build_agent, replay};
+
+use planet::PlanetRun;
+
+/// The learners `nsrl train --algo` accepts.
+pub const ALGOS: [&str; 3] = ["ppo", "sac", "planet"];
+
+/// The per-update (per-episode) metrics of a PlaNet run: the mean losses
+/// of the episode's model updates (NaN for the seed episodes), as the
+/// runner's `planet` method logs them.
+pub use crate::methods::planet::METRICS as PLANET_METRICS;
 /// Vector-env steps per logged "update" of a SAC run.
 pub const SAC_UPDATE_STEPS: u64 = 1000;
 
@@ -100,6 +125,10 @@ pub struct TrainSpec {
     /// them, SB3's defaults for the fields a file leaves out).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sac: Option<SacConfig>,
+    /// PlaNet hyperparameters (`algo = "planet"`; PlaNet's defaults for the
+    /// fields a file leaves out).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planet: Option<PlanetConfig>,
 }
 
 impl TrainSpec {
@@ -115,6 +144,7 @@ impl TrainSpec {
             checkpoint_every: 10,
             ppo: PpoConfig::preset(preset)?,
             sac: None,
+            planet: None,
         })
     }
 
@@ -164,6 +194,9 @@ impl TrainSpec {
         if spec.algo == "sac" && spec.sac.is_none() {
             spec.sac = Some(SacConfig::sb3());
         }
+        if spec.algo == "planet" && spec.planet.is_none() {
+            spec.planet = Some(PlanetConfig::planet());
+        }
         spec.check()?;
         Ok(spec)
     }
@@ -204,15 +237,21 @@ impl TrainSpec {
             )
             .into());
         }
-        if self.algo == "sac" {
-            return Ok(self.sac_config().check()?);
+        match self.algo.as_str() {
+            "sac" => Ok(self.sac_config().check()?),
+            "planet" => Ok(self.planet_config().check()?),
+            _ => Ok(self.ppo.check()?),
         }
-        Ok(self.ppo.check()?)
     }
 
     /// The SAC hyperparameters of the spec (SB3's defaults when absent).
     pub fn sac_config(&self) -> SacConfig {
         self.sac.clone().unwrap_or_default()
+    }
+
+    /// The PlaNet hyperparameters of the spec (PlaNet's defaults when absent).
+    pub fn planet_config(&self) -> PlanetConfig {
+        self.planet.clone().unwrap_or_default()
     }
 
     /// Parallel envs of the run's learner.
@@ -245,6 +284,7 @@ fn merge(dst: &mut toml::Table, src: toml::Table) {
 enum Agent {
     Ppo(Box<Ppo>),
     Sac(Box<Sac>),
+    Planet(Box<PlanetRun>),
 }
 
 impl Agent {
@@ -252,6 +292,7 @@ impl Agent {
         match self {
             Agent::Ppo(p) => p.env_steps(),
             Agent::Sac(s) => s.env_steps(),
+            Agent::Planet(p) => p.agent.env_steps(),
         }
     }
 
@@ -259,6 +300,7 @@ impl Agent {
         match self {
             Agent::Ppo(p) => p.episodes(),
             Agent::Sac(s) => s.episodes(),
+            Agent::Planet(p) => p.agent.episodes(),
         }
     }
 }
@@ -271,7 +313,8 @@ pub struct Trainer {
     /// Logged updates (PPO: its own count; SAC: chunks of
     /// [`SAC_UPDATE_STEPS`] steps).
     updates: u64,
-    envs: Box<dyn VectorEnv>,
+    /// The vector env of a PPO or SAC run (a PlaNet run holds its one env).
+    envs: Option<Box<dyn VectorEnv>>,
     actions: Vec<f32>,
     logs: RunLogs,
     recent: VecDeque<f64>,
@@ -279,6 +322,7 @@ pub struct Trainer {
     started: Instant,
     last: Option<UpdateStats>,
     last_sac: Option<nsrl_agents::sac::TrainStats>,
+    last_planet: Option<ModelLosses>,
     _lock: FolderLock,
 }
 
@@ -312,7 +356,7 @@ impl Trainer {
         spec: TrainSpec,
         dir: &Path,
         lock: FolderLock,
-        (agent, envs): (Agent, Box<dyn VectorEnv>),
+        (agent, envs): (Agent, Option<Box<dyn VectorEnv>>),
     ) -> Result<Self> {
         std::fs::create_dir_all(dir.join("checkpoint")).map_err(|e| ExperimentError::io(dir, e))?;
         let logs = RunLogs::open(dir, &metric_names(&spec))?;
@@ -329,6 +373,7 @@ impl Trainer {
             started: Instant::now(),
             last: None,
             last_sac: None,
+            last_planet: None,
             _lock: lock,
         })
     }
@@ -353,7 +398,9 @@ impl Trainer {
             let built = build_agent(&spec)?;
             return Self::from_seed(spec, dir, lock, built);
         }
-        let (agent, extra, tensors) = if spec.algo == "sac" {
+        let (agent, extra, tensors) = if spec.algo == "planet" {
+            planet::load(&spec, &ck)?
+        } else if spec.algo == "sac" {
             let (sac, extra, tensors) = Sac::load(&ck)?;
             if sac.config() != &spec.sac_config() {
                 return Err(AgentError::Checkpoint(
@@ -374,7 +421,9 @@ impl Trainer {
         };
         let updates = match &agent {
             Agent::Ppo(p) => p.updates(),
-            Agent::Sac(_) => extra.get("updates").and_then(|v| v.as_u64()).unwrap_or(0),
+            Agent::Sac(_) | Agent::Planet(_) => {
+                extra.get("updates").and_then(|v| v.as_u64()).unwrap_or(0)
+            }
         };
         let wall_before = extra.get("wall_s").and_then(|v| v.as_f64()).unwrap_or(0.0);
         let actions = tensors
@@ -382,8 +431,18 @@ impl Trainer {
             .find(|(n, _, _)| n == "actions")
             .map(|(_, _, v)| v)
             .unwrap_or_default();
-        let (_, mut envs) = build_agent(&spec)?;
-        replay(&agent, envs.as_mut(), &actions)?;
+        let (agent, envs) = match agent {
+            Agent::Planet(mut run) => {
+                run.replay(&actions)?;
+                (Agent::Planet(run), None)
+            }
+            agent => {
+                let (_, envs) = build_agent(&spec)?;
+                let mut envs = envs.expect("a PPO or SAC run has a vector env");
+                replay(&agent, envs.as_mut(), &actions)?;
+                (agent, Some(envs))
+            }
+        };
         // Keep the rows the checkpoint covers: its episodes and updates.
         let keep = [
             ("episodes.csv", agent.episodes() as usize),
@@ -434,6 +493,7 @@ impl Trainer {
             started: Instant::now(),
             last: None,
             last_sac: None,
+            last_planet: None,
             _lock: lock,
         })
     }
@@ -443,12 +503,13 @@ impl Trainer {
         &self.spec
     }
 
-    /// The learner of a PPO run (`None` on a SAC run: [`Trainer::sac`];
-    /// [`Trainer::env_steps`] and the other counters work for both).
+    /// The learner of a PPO run (`None` on a SAC or PlaNet run:
+    /// [`Trainer::sac`], [`Trainer::planet`]; [`Trainer::env_steps`] and the
+    /// other counters work for all).
     pub fn ppo(&self) -> Option<&Ppo> {
         match &self.agent {
             Agent::Ppo(p) => Some(p),
-            Agent::Sac(_) => None,
+            _ => None,
         }
     }
 
@@ -456,7 +517,15 @@ impl Trainer {
     pub fn sac(&self) -> Option<&Sac> {
         match &self.agent {
             Agent::Sac(s) => Some(s),
-            Agent::Ppo(_) => None,
+            _ => None,
+        }
+    }
+
+    /// The agent of a PlaNet run.
+    pub fn planet(&self) -> Option<&nsrl_agents::planet::Planet> {
+        match &self.agent {
+            Agent::Planet(p) => Some(&p.agent),
+            _ => None,
         }
     }
 
@@ -517,13 +586,15 @@ impl Trainer {
     /// update, and checkpoint every `checkpoint_every` updates (SAC: see the
     /// module docs for what one update is).
     pub fn step(&mut self) -> Result<()> {
-        if let Agent::Sac(_) = self.agent {
-            return self.sac_step();
+        match self.agent {
+            Agent::Sac(_) => return self.sac_step(),
+            Agent::Planet(_) => return self.planet_step(),
+            Agent::Ppo(_) => {}
         }
-        let Agent::Ppo(ppo) = &mut self.agent else {
-            unreachable!("a PPO run")
+        let (Agent::Ppo(ppo), Some(envs)) = (&mut self.agent, self.envs.as_mut()) else {
+            unreachable!("a PPO run has a vector env")
         };
-        let rollout = ppo.collect(self.envs.as_mut())?;
+        let rollout = ppo.collect(envs.as_mut())?;
         self.actions.extend_from_slice(&rollout.actions);
         let stats = ppo.update(&rollout, &mut NoHook)?;
         let update = ppo.updates();
@@ -552,51 +623,17 @@ impl Trainer {
         Ok(())
     }
 
-    /// One SAC "update": [`SAC_UPDATE_STEPS`] vector-env steps (fewer when
-    /// the budget ends first), their episodes and one `updates.csv` row.
-    fn sac_step(&mut self) -> Result<()> {
-        let Agent::Sac(sac) = &mut self.agent else {
-            unreachable!("a SAC run")
-        };
-        let update = self.updates + 1;
-        for _ in 0..SAC_UPDATE_STEPS {
-            let budget_spent = if self.spec.steps > 0 {
-                sac.env_steps() >= self.spec.steps
-            } else {
-                sac.episodes() >= self.spec.episodes
-            };
-            if budget_spent {
-                break;
-            }
-            let st = sac.step(self.envs.as_mut())?;
-            self.actions.extend(st.actions.iter().flatten());
-            if st.train.is_some() {
-                self.last_sac = st.train;
-            }
-            let first = sac.episodes() - st.episodes.len() as u64;
-            for (k, ep) in st.episodes.iter().enumerate() {
-                let row = EpisodeRow {
-                    episode: first + k as u64,
-                    env_step: sac.env_steps(),
-                    update,
-                    stage: ep.stage,
-                    ret: ep.ret,
-                    length: ep.length,
-                };
-                self.logs.episode(&row)?;
-                push_recent(&mut self.recent, ep.ret);
-            }
-        }
-        let l = self.last_sac;
-        let metrics = [
-            l.map_or(f64::NAN, |l| l.critic_loss),
-            l.map_or(f64::NAN, |l| l.actor_loss),
-            l.and_then(|l| l.ent_coef_loss).unwrap_or(f64::NAN),
-            l.map_or(f64::NAN, |l| l.entropy),
-            l.map_or(f64::NAN, |l| l.ent_coef),
-        ];
-        let (steps, episodes) = (sac.env_steps(), sac.episodes());
-        self.logs.update(update, steps, episodes, &metrics)?;
+    /// Ends a logged update of a SAC or PlaNet run: its `updates.csv` row
+    /// (flushed with the episodes before it), the count, and the checkpoint
+    /// every `checkpoint_every` updates.
+    fn end_update(
+        &mut self,
+        update: u64,
+        steps: u64,
+        episodes: u64,
+        metrics: &[f64],
+    ) -> Result<()> {
+        self.logs.update(update, steps, episodes, metrics)?;
         self.logs.flush()?;
         self.updates = update;
         if update.is_multiple_of(self.spec.checkpoint_every) {
@@ -610,11 +647,11 @@ impl Trainer {
         self.logs.flush()?;
         let path = self.dir.join("checkpoint").join("state.safetensors");
         let extra = serde_json::json!({ "wall_s": self.wall_s(), "updates": self.updates });
-        let width = self.spec.n_envs()
-            * match &self.agent {
-                Agent::Ppo(p) => p.net().action_kind().stored_dim(),
-                Agent::Sac(s) => s.stored_action_dim(),
-            };
+        let width = match &self.agent {
+            Agent::Ppo(p) => self.spec.n_envs() * p.net().action_kind().stored_dim(),
+            Agent::Sac(s) => self.spec.n_envs() * s.stored_action_dim(),
+            Agent::Planet(p) => p.agent.model().action_dim(),
+        };
         let t = (
             "actions".to_string(),
             vec![self.actions.len() / width, width],
@@ -623,6 +660,7 @@ impl Trainer {
         match &self.agent {
             Agent::Ppo(p) => p.save(&path, &extra, &[t])?,
             Agent::Sac(s) => s.save(&path, &extra, &[t])?,
+            Agent::Planet(p) => p.agent.save(&path, &extra, &[t])?,
         }
         Ok(())
     }
@@ -654,6 +692,16 @@ impl Trainer {
                     "ent_coef_loss": l.and_then(|l| l.ent_coef_loss),
                     "entropy": l.map(|l| l.entropy),
                     "ent_coef": l.map(|l| l.ent_coef),
+                });
+                extra.insert("last_update".into(), v);
+            }
+            Agent::Planet(_) => {
+                let l = self.last_planet;
+                let v = serde_json::json!({
+                    "observation_loss": l.map(|l| l.observation),
+                    "reward_loss": l.map(|l| l.reward),
+                    "kl_loss": l.map(|l| l.kl),
+                    "grad_norm": l.map(|l| l.grad_norm),
                 });
                 extra.insert("last_update".into(), v);
             }
@@ -690,10 +738,10 @@ impl Trainer {
 /// The per-update metrics of `nsrl train` (PPO: the same as `nsrl run`'s;
 /// SAC: [`SAC_METRICS`]).
 fn metric_names(spec: &TrainSpec) -> Vec<String> {
-    let names: &[&str] = if spec.algo == "sac" {
-        &SAC_METRICS
-    } else {
-        &METRICS
+    let names: &[&str] = match spec.algo.as_str() {
+        "sac" => &SAC_METRICS,
+        "planet" => &PLANET_METRICS,
+        _ => &METRICS,
     };
     names.iter().map(|m| m.to_string()).collect()
 }
@@ -703,86 +751,4 @@ fn push_recent(q: &mut VecDeque<f64>, r: f64) {
     if q.len() > 20 {
         q.pop_front();
     }
-}
-
-/// The learner and vector env a spec describes. Bridged (Gymnasium) ids get
-/// a worker-backed vector env with up to two Python workers, so the
-/// environments step on the second core while the learner uses the first
-/// (a preset's schedule then applies to each sub-env by its own episode
-/// count); native ids step in-process, their schedules counting the episodes
-/// of all sub-envs together.
-pub fn build(spec: &TrainSpec) -> Result<(Ppo, Box<dyn VectorEnv>)> {
-    match build_agent(spec)? {
-        (Agent::Ppo(p), envs) => Ok((*p, envs)),
-        (Agent::Sac(_), _) => {
-            Err(AgentError::config("algo", &spec.algo, "ppo (train::build builds PPO runs)").into())
-        }
-    }
-}
-
-/// The learner (PPO or SAC) and vector env a spec describes (see [`build`]).
-fn build_agent(spec: &TrainSpec) -> Result<(Agent, Box<dyn VectorEnv>)> {
-    let n = spec.n_envs();
-    let envs: Box<dyn VectorEnv> =
-        match nsrl_envs::gym::make_vector(&spec.env, n, n.min(2), spec.seed)? {
-            Some(v) => v,
-            None => {
-                let mut v = SyncVectorEnv::make(&spec.env, n, spec.seed)?;
-                v.share_schedule_if_scheduled()?;
-                Box::new(v)
-            }
-        };
-    let obs = envs.single_observation_space().clone();
-    let act = envs.single_action_space().clone();
-    if spec.algo == "sac" {
-        let sac = Sac::new(spec.sac_config(), &obs, &act, spec.seed)?;
-        return Ok((Agent::Sac(Box::new(sac)), envs));
-    }
-    let mut ppo = Ppo::new(spec.ppo.clone(), &obs, &act, spec.seed)?;
-    ppo.set_lr_horizon(if spec.steps > 0 {
-        LrHorizon::Steps(spec.steps)
-    } else {
-        LrHorizon::Episodes(spec.episodes)
-    });
-    Ok((Agent::Ppo(Box::new(ppo)), envs))
-}
-
-/// Brings a fresh vector env to the state the learner left its envs in, by
-/// resetting it with the learner's seed and replaying `actions`
-/// (`[steps, n_envs · act_dim]`, stored actions).
-fn replay(agent: &Agent, envs: &mut dyn VectorEnv, actions: &[f32]) -> Result<()> {
-    let (want, seed, ad) = match agent {
-        Agent::Ppo(p) => (
-            p.current_obs().map(|o| o.to_vec()),
-            p.env_seed(),
-            p.net().action_kind().stored_dim(),
-        ),
-        Agent::Sac(s) => (s.current_obs(), s.seed(), s.stored_action_dim()),
-    };
-    let Some(want) = want else {
-        return Ok(());
-    };
-    let to_env = |a: &[f32]| match agent {
-        Agent::Ppo(p) => p.net().action_kind().to_env_action(a),
-        Agent::Sac(s) => s.env_action(a),
-    };
-    let n = envs.num_envs();
-    let mut obs = envs.reset(Some(seed))?;
-    for step in actions.chunks(n * ad) {
-        let acts: Vec<_> = step.chunks(ad).map(to_env).collect();
-        obs = envs.step(&acts)?.obs;
-    }
-    let got: Vec<f32> = obs.concat();
-    if got.len() != want.len()
-        || got
-            .iter()
-            .zip(&want)
-            .any(|(a, b)| a.to_bits() != b.to_bits())
-    {
-        return Err(AgentError::Checkpoint(
-            "replaying the logged actions did not reproduce the saved observations (is the environment deterministic?)".into(),
-        )
-        .into());
-    }
-    Ok(())
 }
