@@ -243,6 +243,12 @@ impl Planet {
             .map(|&g| (g as f64) * (g as f64))
             .sum::<f64>()
             .sqrt();
+        if !norm.is_finite() {
+            return Err(AgentError::NonFinite(format!(
+                "planet's world-model gradient (update {})",
+                self.updates + 1
+            )));
+        }
         // torch.nn.utils.clip_grad_norm_: scale by max_norm / (norm + 1e-6) when above.
         if norm > self.cfg.grad_clip {
             let k = (self.cfg.grad_clip / (norm + 1e-6)) as f32;
