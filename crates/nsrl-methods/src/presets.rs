@@ -233,7 +233,7 @@ mod tests {
     fn every_preset_checks_round_trips_and_unknown_lists_known() {
         let reg = Registry::builtin();
         let all = reg.presets();
-        assert_eq!(all.len(), 41);
+        assert_eq!(all.len(), 42);
         for p in &all {
             assert!(!p.experiments.is_empty());
             for e in &p.experiments {

@@ -89,6 +89,9 @@ pub struct Planet {
     /// Posterior means `E[s_t | h_t, o_t]` of the episode being (or last)
     /// collected, one per agent step (none in random episodes).
     latents: Vec<Vec<f32>>,
+    /// The mean pixel value of each observation the filter took in
+    /// (beside `latents`).
+    frame_means: Vec<f32>,
     /// LLCD's anchor for the posterior in the loss, while set.
     anchor: Option<LatentAnchor>,
     pub(super) env_steps: u64,
@@ -158,6 +161,7 @@ impl Planet {
             last_action: vec![0.0; action_dim],
             rollout: None,
             latents: Vec::new(),
+            frame_means: Vec::new(),
             anchor: None,
             model,
             adam,
@@ -302,6 +306,13 @@ impl Planet {
         &self.latents
     }
 
+    /// The mean pixel value (in [0, 1]) of each observation behind
+    /// [`Planet::episode_latents`], one per agent step: the raw-pixel view
+    /// of the same stream (thesis Fig. 6.10).
+    pub fn episode_frame_means(&self) -> &[f32] {
+        &self.frame_means
+    }
+
     /// Sets (or, with `None`, clears) an anchor for the posterior: while
     /// set, every update adds its KL term ([`LatentAnchor`]).
     pub fn set_anchor(&mut self, anchor: Option<LatentAnchor>) {
@@ -351,6 +362,8 @@ impl Planet {
                 .rssm
                 .posterior(&self.belief, &self.model.embed(&x)?)?;
             self.latents.push(post.mean.flatten_all()?.to_vec1()?);
+            self.frame_means
+                .push(obs.iter().map(|&v| v as f64).sum::<f64>() as f32 / obs.len().max(1) as f32);
             let noise = Tensor::from_vec(self.normals(ss), (1, ss), &dev)?;
             self.state = post.sample(&noise)?;
             if self.rollout.is_none() {
@@ -452,6 +465,7 @@ impl Planet {
         let mut obs = first;
         self.reset_filter()?;
         self.latents.clear();
+        self.frame_means.clear();
         self.buffer.start(&obs);
         let mut ret = 0.0;
         loop {

@@ -22,7 +22,8 @@
 //!   Gaussian ([`BocpdDetector::predictive_moments`]).
 //!
 //! Options: `[method.llcd]` with `window_env_steps`, `lambda`, `rule`,
-//! `min_drop` (for `map-drop`), `beta`, `adapt_ratio`, and PlaNet's
+//! `min_drop` (for `map-drop`), `beta`, `adapt_ratio`, `log_latents`
+//! (`latents.csv`: Fig. 6.10's data), and PlaNet's
 //! hyperparameters in `[method.llcd.planet]` (every field of
 //! [`PlanetConfig`]; PlaNet's defaults). With `-oracle` the detector is
 //! bypassed and a change is declared at each true change point (after the
@@ -45,6 +46,7 @@ use crate::error::{ExperimentError, Result};
 use crate::method::{Declared, Method, MethodDef, OracleMode, RunContext, StepReport};
 use crate::methods::planet::{check_env, config_err, metric_values, PlanetRun, METRICS};
 use crate::presets::Preset;
+use crate::run::folder::ReplayLog;
 
 /// `llcd`'s options (module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,6 +64,11 @@ pub struct LlcdOptions {
     pub beta: f64,
     /// Adaptation window as a fraction of the run's episodes, in [0, 1].
     pub adapt_ratio: f64,
+    /// Write `latents.csv` in the run folder: per agent step the episode,
+    /// the step, the mean pixel value of the observation, BOCPD's MAP run
+    /// length after it and the posterior means `z0..` (thesis Fig. 6.10's
+    /// data: latents and raw pixels with the run length).
+    pub log_latents: bool,
     /// PlaNet's hyperparameters.
     pub planet: PlanetConfig,
 }
@@ -75,6 +82,7 @@ impl Default for LlcdOptions {
             min_drop: 20,
             beta: 1.0,
             adapt_ratio: 0.1,
+            log_latents: false,
             planet: PlanetConfig::planet(),
         }
     }
@@ -161,6 +169,15 @@ impl MethodDef for Llcd {
             .build(ctx.seed)
             .map_err(|e| ExperimentError::Invalid(format!("[method.llcd]: {e}")))?;
         let adapt_episodes = (o.adapt_ratio * ctx.config.episodes as f64).ceil() as u64;
+        let log = if o.log_latents {
+            let mut header = String::from("episode,step,pixel_mean,map_run_length");
+            for i in 0..o.planet.state_size {
+                header.push_str(&format!(",z{i}"));
+            }
+            Some(ReplayLog::open(&ctx.dir.join("latents.csv"), &header)?)
+        } else {
+            None
+        };
         Ok(Box::new(LlcdRun {
             run: PlanetRun::new(o.planet.clone(), ctx)?,
             detector,
@@ -170,6 +187,7 @@ impl MethodDef for Llcd {
             adapt_left: 0,
             alarms: 0,
             adapted: 0,
+            log,
         }))
     }
     fn presets(&self) -> Vec<Preset> {
@@ -202,6 +220,8 @@ struct LlcdRun {
     adapt_left: u64,
     alarms: u64,
     adapted: u64,
+    /// `latents.csv`, with `log_latents`.
+    log: Option<ReplayLog>,
 }
 
 impl Method for LlcdRun {
@@ -216,12 +236,26 @@ impl Method for LlcdRun {
             }
         }
         let mut declared = None;
-        for z in self.run.agent.episode_latents() {
+        let agent = &self.run.agent;
+        for (step, (z, px)) in agent
+            .episode_latents()
+            .iter()
+            .zip(agent.episode_frame_means())
+            .enumerate()
+        {
             let x: Vec<f64> = z.iter().map(|&v| v as f64).collect();
             let d = self
                 .detector
                 .update(&x)
                 .map_err(|e| ExperimentError::Invalid(format!("llcd detector: {e}")))?;
+            if let Some(log) = self.log.as_mut() {
+                let r = self.detector.model().map_or(0, |m| m.map_run_length());
+                let mut row = format!("{},{step},{px},{r}", finished - 1);
+                for v in z {
+                    row.push_str(&format!(",{v}"));
+                }
+                log.row(&row)?;
+            }
             if d.changed && declared.is_none() {
                 declared = Some(Declared {
                     p_value: None,

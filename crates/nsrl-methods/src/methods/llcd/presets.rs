@@ -10,6 +10,8 @@
 //!   planet`), so these are for a GPU or a cluster.
 //! * `-quick`: 32×32 pixels, [`PlanetConfig::quick`]'s sizes with 100
 //!   updates per episode, 60 episodes with the change at 30, 2 seeds.
+//! * `chapter6-latents`: `llcd` alone on `chapter6-balance-quick`'s
+//!   setting, 1 seed, writing `latents.csv` (Fig. 6.10's data; no plot yet).
 //!
 //! The detection tolerance is 10 episodes (5 % of the balance budget; the
 //! thesis reports no tolerance for Chapter 6).
@@ -95,6 +97,23 @@ pub fn presets() -> Vec<Preset> {
             "chapter6-balance-quick",
             "chapter6-balance at 32x32 with quick PlaNet sizes, 60 episodes (change at 30), 2 seeds",
             experiment("chapter6-balance-quick", "dmc-cartpole-balance-32", 60, 2, Some(30), &quick),
+        ),
+        one(
+            "chapter6-latents",
+            "Fig. 6.10's data: llcd on chapter6-balance-quick (1 seed) writing latents.csv (posterior means, mean pixel value, BOCPD's MAP run length per step)",
+            {
+                let mut c = experiment(
+                    "chapter6-latents",
+                    "dmc-cartpole-balance-32",
+                    60,
+                    1,
+                    Some(30),
+                    &quick,
+                );
+                c.methods = vec!["llcd".into()];
+                c.set_option("llcd", "log_latents", true);
+                c
+            },
         ),
         one(
             "chapter6-swingup-quick",

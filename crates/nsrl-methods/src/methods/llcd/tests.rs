@@ -75,6 +75,34 @@ fn the_oracle_declares_at_the_change_and_adapts_for_its_window() {
 }
 
 #[test]
+fn llcd_logs_latents_pixels_and_run_lengths_per_step() {
+    let reg = Registry::builtin();
+    let mut cfg = config("log_latents = true");
+    cfg.methods = vec!["llcd".into()];
+    reg.check(&cfg).unwrap();
+    let spec = reg.parse("llcd").unwrap();
+    let dir = std::env::temp_dir().join(format!("nsrl-llcd-{}-latents", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    run_one(&cfg, spec, 1, &dir, &NoProgress).unwrap();
+    let text = std::fs::read_to_string(dir.join("latents.csv")).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        rows[0],
+        "episode,step,pixel_mean,map_run_length,z0,z1,z2,z3"
+    );
+    // 9 planned episodes (the first is a random seed episode) × 10 steps.
+    assert_eq!(rows.len(), 1 + 9 * 10);
+    let first: Vec<f64> = rows[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!((first[0], first[1]), (1.0, 0.0));
+    assert!((0.0..=1.0).contains(&first[2]) && first.len() == 8);
+    // BOCPD restarts each 10-step window: the MAP run length stays below it.
+    assert!(rows[1..]
+        .iter()
+        .all(|r| r.split(',').nth(3).unwrap().parse::<u64>().unwrap() <= 10));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn bad_llcd_options_name_their_field() {
     let reg = Registry::builtin();
     for (opts, field) in [
