@@ -245,22 +245,25 @@ fn a_killed_run_resumes_keeping_its_episodes_and_finished_runs() {
     std::fs::remove_dir_all(&d).ok();
 }
 
+/// Asserts exit code 2 with one line on stderr containing every needle.
+fn one_line_exit_2(o: Output, needles: &[&str]) {
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+    for n in needles {
+        assert!(e.contains(n), "{e} lacks {n}");
+    }
+}
+
 #[test]
 fn bad_input_is_one_line_and_exit_code_2() {
     let d = tmp("bad");
-    let check = |o: Output, needles: &[&str]| {
-        assert_eq!(
-            o.status.code(),
-            Some(2),
-            "{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let e = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(e.trim().lines().count(), 1, "{e}");
-        for n in needles {
-            assert!(e.contains(n), "{e} lacks {n}");
-        }
-    };
+    let check = one_line_exit_2;
     check(
         nsrl(&["run", "--preset", "chapter9"]),
         &["chapter9", "chapter3-cartpole", "chapter3-frequency"],
@@ -548,17 +551,7 @@ fn chapter6_bad_input_names_the_cause() {
         let out = d.join("out");
         let _ = std::fs::remove_dir_all(&out);
         let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-        assert_eq!(
-            o.status.code(),
-            Some(2),
-            "{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let e = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(e.trim().lines().count(), 1, "{e}");
-        for n in needles {
-            assert!(e.contains(n), "{e} lacks {n}");
-        }
+        one_line_exit_2(o, needles);
     }
     std::fs::remove_dir_all(&d).ok();
 }

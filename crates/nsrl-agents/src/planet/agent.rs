@@ -74,8 +74,6 @@ pub struct Planet {
     pub(super) adam: Adam,
     pub(super) buffer: EpisodeBuffer,
     pub(super) rng: ChaCha8Rng,
-    /// Env layout `(h, w, c)` of an observation.
-    env_image: (usize, usize, usize),
     low: f32,
     high: f32,
     pub(super) seed: u64,
@@ -167,7 +165,6 @@ impl Planet {
             adam,
             buffer,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x706c_616e_6574),
-            env_image,
             low,
             high,
             seed,
@@ -335,7 +332,8 @@ impl Planet {
     /// noise is added in [`ActMode::Explore`]; the action is clipped to the
     /// bounds and remembered as the last action.
     pub fn act(&mut self, obs: &[f32], mode: ActMode) -> Result<Vec<f32>> {
-        let expect = self.env_image.0 * self.env_image.1 * self.env_image.2;
+        let (c, h, w) = self.model.image();
+        let expect = c * h * w;
         if obs.len() != expect {
             return Err(AgentError::UnsupportedSpace(format!(
                 "planet: observation of {} values, expected {expect}",

@@ -25,19 +25,20 @@ struct Dense {
 }
 
 impl Dense {
-    fn from_model(model: &WorldModel, name: &str) -> Result<Self> {
-        let vars = model.vars();
+    /// The layer whose weight and bias are the variables named `weight` and
+    /// `bias` among `vars` (a [`WorldModel::vars`] snapshot).
+    fn from_vars(vars: &[(String, candle_core::Var)], weight: &str, bias: &str) -> Result<Self> {
         let get = |k: &str| -> Result<candle_core::Tensor> {
             vars.iter()
                 .find(|(n, _)| n == k)
                 .map(|(_, v)| v.as_tensor().clone())
                 .ok_or_else(|| candle_core::Error::Msg(format!("planet roll-out: no variable {k}")))
         };
-        let w = get(&format!("{name}.weight"))?;
+        let w = get(weight)?;
         let (out, inp) = w.dims2()?;
         Ok(Dense {
             w: w.flatten_all()?.to_vec1()?,
-            b: get(&format!("{name}.bias"))?.to_vec1()?,
+            b: get(bias)?.to_vec1()?,
             out,
             inp,
         })
@@ -121,28 +122,18 @@ impl LatentRollout {
     /// Snapshots `model`'s transition, prior and reward weights.
     pub fn new(model: &WorldModel) -> Result<Self> {
         let cfg = model.config();
-        let t = |n: &str| Dense::from_model(model, &format!("transition.{n}"));
-        let gru = |which: &str| -> Result<Dense> {
-            let vars = model.vars();
-            let get = |k: String| {
-                vars.iter()
-                    .find(|(n, _)| *n == k)
-                    .map(|(_, v)| v.as_tensor().clone())
-                    .ok_or_else(|| {
-                        candle_core::Error::Msg(format!("planet roll-out: no variable {k}"))
-                    })
-            };
-            let w = get(format!("transition.rnn.weight_{which}"))?;
-            let (out, inp) = w.dims2()?;
-            Ok(Dense {
-                w: w.flatten_all()?.to_vec1()?,
-                b: get(format!("transition.rnn.bias_{which}"))?.to_vec1()?,
-                out,
-                inp,
-            })
+        let vars = model.vars();
+        let layer = |n: &str| Dense::from_vars(&vars, &format!("{n}.weight"), &format!("{n}.bias"));
+        let t = |n: &str| layer(&format!("transition.{n}"));
+        let gru = |which: &str| {
+            Dense::from_vars(
+                &vars,
+                &format!("transition.rnn.weight_{which}"),
+                &format!("transition.rnn.bias_{which}"),
+            )
         };
         let reward = (1..=cfg.reward_layers + 1)
-            .map(|i| Dense::from_model(model, &format!("reward.fc{i}")))
+            .map(|i| layer(&format!("reward.fc{i}")))
             .collect::<Result<Vec<_>>>()?;
         Ok(LatentRollout {
             embed_sa: t("fc_embed_state_action")?,
