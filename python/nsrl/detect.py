@@ -14,7 +14,8 @@ options with the command line's names, defaults, checks and messages
 
 Per-row detectors (``structure == "per-row"``) take one number, or one 1-D
 row, per :meth:`Detector.update`. Per-episode detectors (``mmd``,
-``behaviour-w1``, ``surprise-welch``, ``dynamics-residual``) take one
+``behaviour-w1``, ``surprise-welch``, ``dynamics-residual``,
+``transition-table``) take one
 episode's rows per update (a 2-D array, without the episode column).
 :meth:`Detector.run` reads a whole array exactly as ``nsrl detect --input``
 reads a CSV file (with the episode index in column 0 for per-episode
@@ -49,6 +50,7 @@ __all__ = [
     "PageHinkley",
     "ADWIN",
     "DynamicsResidual",
+    "TransitionTable",
     "CLASSES",
 ]
 
@@ -220,19 +222,8 @@ def _transition_rows(s: Any, a: Any, s_next: Any) -> np.ndarray:
     return np.hstack([s2, a2, n2])
 
 
-class DynamicsResidual(_ById):
-    """A model-based detector of environment change (``dynamics-residual``):
-    a one-step dynamics model (s, a) → s′ fitted on the transitions since
-    the last alarm; each new episode's residuals are tested against it.
-
-    Feed it an agent's own transitions, one episode per update:
-    :meth:`update_transitions` (``s``, ``a``, ``s_next`` arrays of one
-    episode) or :meth:`run_transitions` (many episodes, with their labels).
-    ``state_dim`` and ``action_dim`` (or ``action_encoding="sign"`` /
-    ``"one-hot"`` with the action index) fix the widths.
-    """
-
-    ID = "dynamics-residual"
+class _Transitions(_ById):
+    """A detector fed an agent's transitions, one episode per update."""
 
     def update_transitions(self, s: Any, a: Any, s_next: Any, episode: Optional[int] = None) -> bool:
         """Feeds one episode's transitions (``s``: (T, state_dim), ``a``:
@@ -252,6 +243,35 @@ class DynamicsResidual(_ById):
         return self.run(np.column_stack([ep, rows]))
 
 
+class DynamicsResidual(_Transitions):
+    """A model-based detector of environment change (``dynamics-residual``):
+    a one-step dynamics model (s, a) → s′ fitted on the transitions since
+    the last alarm; each new episode's residuals are tested against it.
+
+    Feed it an agent's own transitions, one episode per update:
+    :meth:`update_transitions` (``s``, ``a``, ``s_next`` arrays of one
+    episode) or :meth:`run_transitions` (many episodes, with their labels).
+    ``state_dim`` and ``action_dim`` (or ``action_encoding="sign"`` /
+    ``"one-hot"`` with the action index) fix the widths.
+    """
+
+    ID = "dynamics-residual"
+
+
+class TransitionTable(_Transitions):
+    """The count-based detector of environment change for discrete
+    observations (``transition-table``): the table of transitions
+    (s, a, s′) since the last alarm; an episode is anomalous when its known
+    state–action pairs lead to successors never seen (or it starts from a
+    first state never seen) more than chance allows, each pair's chance
+    being the share of successors it has shown so far (Poisson-binomial
+    test). Fed like :class:`DynamicsResidual`; ``action_dim`` is the number
+    of action values (1 for a discrete action's index).
+    """
+
+    ID = "transition-table"
+
+
 CLASSES: Dict[str, type] = {
     c.ID: c
     for c in (
@@ -268,6 +288,7 @@ CLASSES: Dict[str, type] = {
         PageHinkley,
         ADWIN,
         DynamicsResidual,
+        TransitionTable,
     )
 }
 """The class of each command-line id."""

@@ -25,6 +25,7 @@ __all__ = [
     "PageHinkley",
     "ADWIN",
     "DynamicsResidual",
+    "TransitionTable",
     "CLASSES",
 ]
 
@@ -157,6 +158,27 @@ class DynamicsResidual(_ById):
 
     ID: ClassVar[str]
     def __new__(cls, seed: int = 0, *, action_dim: int = 1, action_encoding: str = 'raw', alpha: float = 0.05, bonferroni_n: int = 1000, confirm: int = 1, empirical_null: bool = True, features: str = 'linear', log10_threshold: float = 4.0, match_window: int = 30, max_reference_episodes: int = 0, min_episodes: int = 5, min_q: float = 10.0, min_transitions: int = 300, null_margin: float = 0.0, refractory_episodes: int = 0, remember_worlds: int = 0, ridge: float = 1e-09, rule: str = 'f-test', state_dim: int = 0, target: str = 'delta', var_floor: float = 1e-10) -> "DynamicsResidual": ...
+    def update_transitions(
+        self, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike, episode: Optional[int] = None
+    ) -> bool:
+        """Feeds one episode's transitions; returns whether a change is declared."""
+    def run_transitions(
+        self, episode: npt.ArrayLike, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike
+    ) -> npt.NDArray[np.int64]:
+        """Feeds many episodes' transitions; returns the alarms' episode labels."""
+
+class TransitionTable(_ById):
+    """The count-based detector of environment change for discrete
+    observations (``transition-table``): the table of transitions
+    (s, a, s′) since the last alarm; an episode is anomalous when its known
+    state–action pairs lead to successors never seen (or it starts from a
+    first state never seen) more than chance allows, each pair's chance
+    being the share of successors it has shown so far (Poisson-binomial
+    test). Fed like :class:`DynamicsResidual`; ``action_dim`` is the number
+    of action values (1 for a discrete action's index)."""
+
+    ID: ClassVar[str]
+    def __new__(cls, seed: int = 0, *, action_dim: int = 1, alpha: float = 0.05, bonferroni_n: int = 1000, confirm: int = 1, initial_state: bool = True, lag_episodes: int = 5, match_window: int = 30, min_episodes: int = 5, min_rate: float = 0.0, min_transitions: int = 200, refractory_episodes: int = 0, remember_worlds: int = 0, state_dim: int = 0) -> "TransitionTable": ...
     def update_transitions(
         self, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike, episode: Optional[int] = None
     ) -> bool:

@@ -12,7 +12,8 @@ rollout buffer and logs its alarms::
 
 What is fed (``feed``):
 
-* ``"transitions"`` (default for ``dynamics-residual``): each finished
+* ``"transitions"`` (default for ``dynamics-residual`` and
+  ``transition-table``): each finished
   episode's transitions (s, a, s′), read from the rollout buffer at the end
   of every rollout (the buffer's next observation within the episode is s′;
   an episode's last transition, whose s′ the buffer does not keep, is left
@@ -71,7 +72,7 @@ class DetectorCallback(BaseCallback):
         if not isinstance(detector, Detector):
             raise TypeError(f"detector must be an nsrl.detect.Detector, got {type(detector).__name__}")
         if feed == "auto":
-            if detector.id == "dynamics-residual":
+            if detector.id in ("dynamics-residual", "transition-table"):
                 feed = "transitions"
             elif detector.structure == "per-episode":
                 feed = "states"

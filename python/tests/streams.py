@@ -42,6 +42,21 @@ def transitions(seed: int, n_ep: int = 14, per: int = 80, change: int = 8) -> np
     return np.array(rows)
 
 
+def ring(seed: int, n_ep: int = 30, per: int = 40, change: int = 20) -> np.ndarray:
+    """Rows `episode, s, a, s'` on a ring of 7 cells: action 1 steps one cell
+    on (two from episode `change`), action 0 stays; random actions."""
+    r = np.random.default_rng(seed)
+    rows = []
+    for e in range(n_ep):
+        s = 0
+        for _ in range(per):
+            a = int(r.random() < 0.6)
+            s2 = (s + a * (2 if e >= change else 1)) % 7
+            rows.append([e, s, a, s2])
+            s = s2
+    return np.array(rows, dtype=float)
+
+
 def cases() -> List[Tuple[str, Dict[str, Any], np.ndarray, int]]:
     return [
         ("policy-distance", {"window": 50, "k": 3.0}, scalar(1), 300),
@@ -57,4 +72,5 @@ def cases() -> List[Tuple[str, Dict[str, Any], np.ndarray, int]]:
         ("page-hinkley", {"delta": 0.5, "threshold": 10}, scalar(11), 300),
         ("adwin", {}, scalar(12), 300),
         ("dynamics-residual", {"state_dim": 1, "action_dim": 1}, transitions(13), 8),
+        ("transition-table", {"confirm": 2}, ring(14), 20),
     ]

@@ -92,7 +92,7 @@ def render() -> str:
         doc = textwrap.indent('"""' + inspect.cleandoc(cls.__doc__ or "") + '"""', "    ")
         out.append(f"\nclass {cls.__name__}(_ById):\n{doc}\n\n    ID: ClassVar[str]\n")
         out.append(f'    def __new__(cls, seed: int = 0, *, {params}) -> "{cls.__name__}": ...\n')
-        if id_ == "dynamics-residual":
+        if issubclass(cls, D._Transitions):
             out.append(
                 "    def update_transitions(\n"
                 "        self, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike, episode: Optional[int] = None\n"

@@ -16,14 +16,14 @@ use crate::detectors::{
     crl_unsup::CrlUnsupConfig, cusum::CusumConfig, dynamics_residual::DynamicsResidualConfig,
     mmd::EpisodicMmdConfig, odcp::OdcpConfig, page_hinkley::PageHinkleyConfig,
     perm_kl::PermKlConfig, policy_distance::PolicyDistanceConfig,
-    surprise_welch::SurpriseWelchConfig, wmmd::WmmdConfig,
+    surprise_welch::SurpriseWelchConfig, transition_table::TransitionTableConfig, wmmd::WmmdConfig,
 };
 use crate::error::{DetectError, Result};
 use serde::Serialize;
 use serde_json::{Map, Value};
 
 /// Every detector's command-line id.
-pub const IDS: [&str; 13] = [
+pub const IDS: [&str; 14] = [
     "policy-distance",
     "mmd",
     "behaviour-w1",
@@ -37,6 +37,7 @@ pub const IDS: [&str; 13] = [
     "page-hinkley",
     "adwin",
     "dynamics-residual",
+    "transition-table",
 ];
 
 /// A detector's entry in the registry.
@@ -144,6 +145,12 @@ pub fn list_detectors() -> Vec<DetectorInfo> {
             "dynamics-residual",
             "One-step dynamics model residuals per episode vs the reference since the last alarm; with confirm, null_margin, refractory_episodes: darl-plus's rule",
             "episode, s..., a..., s'... (a: action_dim values, or the action index with action_encoding sign / one-hot)",
+            PerEpisode,
+        ),
+        info::<TransitionTableConfig>(
+            "transition-table",
+            "Discrete observations: per episode, known (s, a) pairs leading to successors never seen since the last alarm (and first states never seen), Poisson-binomial test; darl-plus's rule on symbolic grids",
+            "episode, s..., a..., s'... (a: action_dim values; a discrete action is its index)",
             PerEpisode,
         ),
     ]
@@ -351,6 +358,11 @@ pub fn build_detector(
         ),
         "dynamics-residual" => Box::new(
             config::<DynamicsResidualConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "transition-table" => Box::new(
+            config::<TransitionTableConfig>(id, options)?
                 .build(seed)
                 .map_err(wrap)?,
         ),

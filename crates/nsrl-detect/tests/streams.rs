@@ -61,6 +61,25 @@ fn episode_stream(kind: &str, dim: usize, len: usize, seed: u64) -> Vec<Vec<f64>
 /// Linear dynamics s′ = A s + b a + σ ε over 60 episodes of 100 steps;
 /// from episode 30: `mean` flips b, `variance` multiplies σ by 4, `shape` adds a
 /// nonlinear term 0.3·tanh(3 s₀). Rows `episode, s0, s1, a, s0′, s1′`.
+/// Rows `episode, s, a, s′` on a ring of 7 cells: action 1 steps one cell
+/// on (two from episode 30), action 0 stays; 60 episodes of 40 random
+/// actions (transition-table's discrete stream).
+fn ring_stream(seed: u64) -> Vec<Vec<f64>> {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    let mut rows = Vec::new();
+    for ep in 0..60 {
+        let step = if ep >= 30 { 2 } else { 1 };
+        let mut s = 0u64;
+        for _ in 0..40 {
+            let a = u64::from(Distribution::<f64>::sample(&StandardNormal, &mut r) > 0.0);
+            let s2 = (s + a * step) % 7;
+            rows.push(vec![ep as f64, s as f64, a as f64, s2 as f64]);
+            s = s2;
+        }
+    }
+    rows
+}
+
 fn dynamics_stream(kind: &str, seed: u64) -> Vec<Vec<f64>> {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
     let mut rows = Vec::new();
@@ -364,6 +383,7 @@ fn reset_restores_the_initial_state_and_runs_repeat_bit_for_bit() {
             "behaviour-w1" => (vec![], episode_stream("mean", 3, 16, 3)),
             "surprise-welch" => (vec![], episode_stream("mean", 1, 32, 3)),
             "dynamics-residual" => (vec!["state_dim=2".into()], dynamics_stream("mean", 4)),
+            "transition-table" => (vec!["confirm=2".into()], ring_stream(4)),
             "odcp" => (vec![], row_stream("mean", 2, 2)[200..400].to_vec()),
             "bocpd" | "wmmd" | "perm-kl" => (vec![], row_stream("mean", 2, 2)),
             // CRL-Unsup reacts to reward drops only.

@@ -15,8 +15,14 @@
 //! | `chapter3-lunarlander-quick` | the same methods at a budget that runs here in minutes: 600 episodes (only the change at 500 is reached and scored), 3 seeds |
 //! | `chapter3-lunarlander-ablation` | Table 3.4, Fig. 3.7/3.10 on lunarlander-ns: ppo, darl, darl-policy-only, darl-episodic-only, darl-oracle, restart-oracle, gem, pcgrad, cagrad; 10 seeds |
 //! | `chapter3-lunarlander-window` | Table 3.6/3.7 on lunarlander-ns: darl with S = 150, 200, …, 400 (the thesis's S = 300 in the middle); 10 seeds |
-//! | `chapter3-table3.3` | Table 3.3's CartPole and LunarLander rows (the experiments of `chapter3-cartpole` and `chapter3-lunarlander`, 10 seeds each) and one table over both, `runs/chapter3-table3.3.md`; the MiniGrid and ViZDoom rows are not built yet |
-//! | `chapter3-table3.3-quick` | the same at 3 seeds, LunarLander at 600 episodes (its thesis F1, over two changes, is then not comparable and shows as `–`) |
+//! | `chapter3-minigrid` | Table 3.3 MiniGrid row: minigrid-ns (the wall's gap moves at episodes 15000, 30000 of 45000); the same methods; [`minigrid_ppo`]; S = 1000; tolerance 25; 10 seeds |
+//! | `chapter3-minigrid-quick` | the same methods in minutes: the MiniGrid room with the changes at episodes 1000, 2000 of 3000, 3 seeds (DARL's S = 1000 updates never fills there) |
+//! | `chapter3-minigrid-ablation`, `chapter3-minigrid-window` | Table 3.4 and Table 3.6 (S = 200 … 1000) on minigrid-ns, 10 seeds |
+//! | `chapter3-vizdoom` | Table 3.3 ViZDoom row: vizdoom-ns (simpler_basic → basic → basic at light 0.5 at episodes 2500, 5000 of 7500); the same methods; [`vizdoom_ppo`]; S = 300; 10 seeds |
+//! | `chapter3-vizdoom-quick` | the same methods on vizdoom-basic-ns (the same three looks at episodes 500, 1000 of 1500) with Chapter 4's learner (rollout 128), 3 seeds |
+//! | `chapter3-vizdoom-ablation`, `chapter3-vizdoom-window` | Table 3.4 and Table 3.6 (S = 60 … 300) on vizdoom-ns, 10 seeds |
+//! | `chapter3-table3.3` | Table 3.3's four rows (the experiments of `chapter3-cartpole`, `chapter3-lunarlander`, `chapter3-minigrid` and `chapter3-vizdoom`, 10 seeds each) and one table over them, `runs/chapter3-table3.3.md` |
+//! | `chapter3-table3.3-quick` | the same at 3 seeds, LunarLander at 600 episodes (its thesis F1, over two changes, is then not comparable and shows as `–`), MiniGrid and ViZDoom as their `-quick` presets |
 //!
 //! **LunarLander's PPO** ([`lunarlander_ppo`]). Table 3.2's PPO (the
 //! `thesis` preset: one env, a rollout of 128 steps, minibatches of 32,
@@ -48,6 +54,16 @@
 //!
 //! Chosen on seeds 0–2 and checked on held-out seeds 10–12; the presets
 //! run seeds 0–9, so their first three are the seeds it was chosen on.
+//!
+//! **MiniGrid's PPO** ([`minigrid_ppo`]). Table 3.2's networks (3 × 32,
+//! tanh, orthogonal init), rollout (1024 steps, one env) and lr 1e-3; the
+//! thesis gives no minibatch, epochs or entropy bonus: minibatches of 64,
+//! 4 epochs (Table 3.2's CartPole/LunarLander value) and an entropy bonus of
+//! 0.01 (the goal is behind a wall; without exploration the first episodes
+//! of 256 steps rarely find it). Set once, before any MiniGrid run, and not
+//! tuned: on dev seeds 0–2 of the quick schedule it learns the room in a
+//! few hundred episodes (mean return 0.9 after the first change, the best
+//! possible about 0.96).
 
 use crate::config::{ExperimentConfig, PpoSection};
 
@@ -102,15 +118,95 @@ pub const LUNARLANDER_WINDOW: i64 = 300;
 /// 1500 episodes), [`lunarlander_ppo`], 10 seeds, and DARL's S = 300 when
 /// a DARL variant runs.
 pub fn lunarlander(name: &str, methods: &[&str]) -> ExperimentConfig {
-    let mut c = ExperimentConfig::new(name, "lunarlander-ns", 1500, 10, methods);
-    c.ppo = lunarlander_ppo();
-    if methods
+    let c = ExperimentConfig::new(name, "lunarlander-ns", 1500, 10, methods);
+    thesis_learner(c, lunarlander_ppo(), LUNARLANDER_WINDOW)
+}
+
+/// `c` with the PPO `ppo` and, when a DARL variant (not darl-plus) runs,
+/// DARL's window S = `window` updates.
+fn thesis_learner(mut c: ExperimentConfig, ppo: PpoSection, window: i64) -> ExperimentConfig {
+    c.ppo = ppo;
+    if c.methods
         .iter()
         .any(|m| m.starts_with("darl") && !m.starts_with("darl-plus"))
     {
-        c.set_option("darl", "policy_window", LUNARLANDER_WINDOW);
+        c.set_option("darl", "policy_window", window);
     }
     c
+}
+
+/// The PPO of the MiniGrid presets: the `thesis` preset with Table 3.2's
+/// MiniGrid networks (3 × 32) and rollout (1024), lr 1e-3, minibatches of
+/// 64, 4 epochs and an entropy bonus of 0.01 (the module docs say why).
+pub fn minigrid_ppo() -> PpoSection {
+    PpoSection {
+        n_steps: Some(1024),
+        batch_size: Some(64),
+        n_epochs: Some(4),
+        learning_rate: Some(1e-3),
+        ent_coef: Some(0.01),
+        hidden_sizes: Some(vec![32, 32, 32]),
+        ..PpoSection::default()
+    }
+}
+
+/// DARL's window S on MiniGrid (Table 3.6), in updates.
+pub const MINIGRID_WINDOW: i64 = 1000;
+
+/// A MiniGrid experiment: minigrid-ns (the wall's gap at episodes 15000
+/// and 30000 of 45000), [`minigrid_ppo`], 10 seeds, DARL's S = 1000.
+pub fn minigrid(name: &str, methods: &[&str]) -> ExperimentConfig {
+    let c = ExperimentConfig::new(name, "minigrid-ns", 45_000, 10, methods);
+    thesis_learner(c, minigrid_ppo(), MINIGRID_WINDOW)
+}
+
+/// A MiniGrid experiment in minutes: the same room (its Gymnasium id) with
+/// the layout changing at episodes 1000 and 2000 of 3000, 3 seeds.
+pub fn minigrid_quick(name: &str, methods: &[&str]) -> ExperimentConfig {
+    let mut c = minigrid(name, methods);
+    c.env = "gym:nsrl_gym/MiniGridNS-v0".into();
+    c.episodes = 3000;
+    c.seeds = 3;
+    c.env_overrides.schedule = Some(nsrl_envs::schedule::Schedule::episodes(
+        (0..3)
+            .map(|k| nsrl_envs::schedule::Stage::new(&[("layout", k as f64)]))
+            .collect(),
+        vec![1000, 2000],
+        Some(3000),
+    ));
+    c
+}
+
+/// The PPO of the ViZDoom presets: the `thesis` preset with its conv
+/// encoder, rewards × 0.01 for learning (Chapter 4's settings,
+/// [`crate::methods::bada::presets`]) and Table 3.2's ViZDoom rollout of
+/// 1024 steps.
+pub fn vizdoom_ppo() -> PpoSection {
+    PpoSection {
+        n_steps: Some(1024),
+        encoder: Some(nsrl_agents::policy::EncoderKind::Thesis),
+        reward_scale: Some(0.01),
+        ..PpoSection::default()
+    }
+}
+
+/// DARL's window S on ViZDoom (Table 3.6), in updates.
+pub const VIZDOOM_WINDOW: i64 = 300;
+
+/// A ViZDoom experiment: vizdoom-ns (changes at episodes 2500 and 5000 of
+/// 7500), [`vizdoom_ppo`], 10 seeds, DARL's S = 300.
+pub fn vizdoom(name: &str, methods: &[&str]) -> ExperimentConfig {
+    let c = ExperimentConfig::new(name, "vizdoom-ns", 7500, 10, methods);
+    thesis_learner(c, vizdoom_ppo(), VIZDOOM_WINDOW)
+}
+
+/// A ViZDoom experiment in minutes: vizdoom-basic-ns (the same three
+/// looks, changes at episodes 500 and 1000 of 1500) with Chapter 4's
+/// learner (rollout 128, which learns `basic` in 1500 episodes), 3 seeds.
+pub fn vizdoom_quick(name: &str, methods: &[&str]) -> ExperimentConfig {
+    let c = crate::methods::bada::presets::vizdoom(name, "vizdoom-basic-ns", 3, methods);
+    let ppo = c.ppo.clone();
+    thesis_learner(c, ppo, VIZDOOM_WINDOW)
 }
 
 /// The presets that compare several methods (the registry adds those of
@@ -186,9 +282,67 @@ pub fn shared() -> Vec<Preset> {
                 .collect(),
         },
         Preset {
+            name: "chapter3-minigrid",
+            description: "Table 3.3: ppo, gem, crl-unsup, odcp, darl, darl-plus, pc on minigrid-ns (45000 episodes, 10 seeds)",
+            experiments: vec![minigrid("chapter3-minigrid", &main)],
+        },
+        Preset {
+            name: "chapter3-minigrid-quick",
+            description:
+                "chapter3-minigrid in minutes: the room's layout changing at episodes 1000, 2000 of 3000, 3 seeds",
+            experiments: vec![minigrid_quick("chapter3-minigrid-quick", &main)],
+        },
+        Preset {
+            name: "chapter3-minigrid-ablation",
+            description:
+                "Table 3.4, Fig. 3.7/3.10 on minigrid-ns: detection ablations, oracles, gem/pcgrad/cagrad, ppo",
+            experiments: vec![minigrid("chapter3-minigrid-ablation", &ablation)],
+        },
+        Preset {
+            name: "chapter3-minigrid-window",
+            description: "Table 3.6 on minigrid-ns: DARL with windows S = 200..1000",
+            experiments: [200, 400, 600, 800, 1000]
+                .iter()
+                .map(|&w| {
+                    let mut c = minigrid(&format!("chapter3-minigrid-window-{w}"), &["darl"]);
+                    c.set_option("darl", "policy_window", w as i64);
+                    c
+                })
+                .collect(),
+        },
+        Preset {
+            name: "chapter3-vizdoom",
+            description: "Table 3.3: ppo, gem, crl-unsup, odcp, darl, darl-plus, pc on vizdoom-ns (7500 episodes, 10 seeds)",
+            experiments: vec![vizdoom("chapter3-vizdoom", &main)],
+        },
+        Preset {
+            name: "chapter3-vizdoom-quick",
+            description:
+                "chapter3-vizdoom in less time: vizdoom-basic-ns (the same looks at episodes 500, 1000 of 1500), Chapter 4's learner, 3 seeds",
+            experiments: vec![vizdoom_quick("chapter3-vizdoom-quick", &main)],
+        },
+        Preset {
+            name: "chapter3-vizdoom-ablation",
+            description:
+                "Table 3.4, Fig. 3.7/3.10 on vizdoom-ns: detection ablations, oracles, gem/pcgrad/cagrad, ppo",
+            experiments: vec![vizdoom("chapter3-vizdoom-ablation", &ablation)],
+        },
+        Preset {
+            name: "chapter3-vizdoom-window",
+            description: "Table 3.6 on vizdoom-ns: DARL with windows S = 60..300",
+            experiments: [60, 120, 180, 240, 300]
+                .iter()
+                .map(|&w| {
+                    let mut c = vizdoom(&format!("chapter3-vizdoom-window-{w}"), &["darl"]);
+                    c.set_option("darl", "policy_window", w as i64);
+                    c
+                })
+                .collect(),
+        },
+        Preset {
             name: "chapter3-table3.3",
             description:
-                "Table 3.3's CartPole and LunarLander rows in one table (runs/chapter3-table3.3.md), 10 seeds each",
+                "Table 3.3's four rows in one table (runs/chapter3-table3.3.md), 10 seeds each",
             experiments: vec![
                 {
                     let mut c = base("chapter3-table3.3-cartpole", "cartpole-ns", &main);
@@ -196,12 +350,14 @@ pub fn shared() -> Vec<Preset> {
                     c
                 },
                 lunarlander("chapter3-table3.3-lunarlander", &main),
+                minigrid("chapter3-table3.3-minigrid", &main),
+                vizdoom("chapter3-table3.3-vizdoom", &main),
             ],
         },
         Preset {
             name: "chapter3-table3.3-quick",
             description:
-                "chapter3-table3.3 in minutes: cartpole-ns (1500 episodes) and lunarlander-ns (600), 3 seeds each",
+                "chapter3-table3.3 at quick budgets: cartpole-ns (1500 episodes), lunarlander-ns (600), the MiniGrid room (3000), vizdoom-basic-ns (1500), 3 seeds each",
             experiments: vec![
                 {
                     let mut c = base("chapter3-table3.3-quick-cartpole", "cartpole-ns", &main);
@@ -209,6 +365,8 @@ pub fn shared() -> Vec<Preset> {
                     c
                 },
                 lunarlander_quick("chapter3-table3.3-quick-lunarlander", &main),
+                minigrid_quick("chapter3-table3.3-quick-minigrid", &main),
+                vizdoom_quick("chapter3-table3.3-quick-vizdoom", &main),
             ],
         },
     ]
@@ -233,7 +391,7 @@ mod tests {
     fn every_preset_checks_round_trips_and_unknown_lists_known() {
         let reg = Registry::builtin();
         let all = reg.presets();
-        assert_eq!(all.len(), 42);
+        assert_eq!(all.len(), 50);
         for p in &all {
             assert!(!p.experiments.is_empty());
             for e in &p.experiments {
@@ -275,5 +433,52 @@ mod tests {
             assert_eq!((e.episodes, e.seeds), (1500, 10), "{name}");
             assert_eq!(e.options("darl")["policy_window"].as_integer(), Some(300));
         }
+    }
+
+    #[test]
+    fn minigrid_ppo_is_table_32s_networks_and_rollout() {
+        let c = minigrid_ppo().resolve().unwrap();
+        assert_eq!(c.net.hidden_sizes, vec![32, 32, 32]);
+        assert_eq!((c.n_envs, c.n_steps, c.learning_rate), (1, 1024, 1e-3));
+        let reg = Registry::builtin();
+        for name in ["chapter3-minigrid", "chapter3-minigrid-ablation"] {
+            let e = &reg.preset(name).unwrap().experiments[0];
+            assert_eq!(
+                (e.env.as_str(), e.episodes, e.seeds),
+                ("minigrid-ns", 45_000, 10)
+            );
+            assert_eq!(e.options("darl")["policy_window"].as_integer(), Some(1000));
+            assert_eq!(
+                crate::thesis::table3_row(e),
+                Some(crate::thesis::Table3Row::MiniGrid)
+            );
+        }
+        let q = &reg.preset("chapter3-minigrid-quick").unwrap().experiments[0];
+        assert_eq!((q.episodes, q.seeds), (3000, 3));
+        assert_eq!(crate::thesis::table3_row(q), None);
+    }
+
+    #[test]
+    fn vizdoom_ppo_is_table_32s_rollout_with_chapter_4s_pixel_settings() {
+        let c = vizdoom_ppo().resolve().unwrap();
+        assert_eq!((c.n_steps, c.reward_scale), (1024, 0.01));
+        assert_eq!(c.net.encoder, nsrl_agents::policy::EncoderKind::Thesis);
+        let reg = Registry::builtin();
+        let e = &reg.preset("chapter3-vizdoom").unwrap().experiments[0];
+        assert_eq!(
+            (e.env.as_str(), e.episodes, e.seeds),
+            ("vizdoom-ns", 7500, 10)
+        );
+        assert_eq!(e.options("darl")["policy_window"].as_integer(), Some(300));
+        assert_eq!(
+            crate::thesis::table3_row(e),
+            Some(crate::thesis::Table3Row::ViZDoom)
+        );
+        let q = &reg.preset("chapter3-vizdoom-quick").unwrap().experiments[0];
+        assert_eq!(
+            (q.env.as_str(), q.episodes, q.seeds),
+            ("vizdoom-basic-ns", 1500, 3)
+        );
+        assert_eq!(crate::thesis::table3_row(q), None);
     }
 }

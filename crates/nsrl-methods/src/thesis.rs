@@ -12,6 +12,11 @@ pub enum Table3Row {
     CartPole,
     /// LunarLander, wind changing at episodes 500 and 1000 of 1500.
     LunarLander,
+    /// MiniGrid, the obstacle moving at episodes 15000 and 30000 of 45000.
+    MiniGrid,
+    /// ViZDoom, light and textures changing at episodes 2500 and 5000 of
+    /// 7500.
+    ViZDoom,
 }
 
 /// Whether `config` is the CartPole stream of Table 3.1 (two changes, at
@@ -22,21 +27,22 @@ pub fn is_table31(config: &ExperimentConfig) -> bool {
 }
 
 /// The row of Tables 3.3–3.5 that `config` reproduces, if any: the
-/// environment's own schedule, no noise, and the thesis's full budget of
-/// 1500 episodes (a shorter run misses a change at 500 or 1000, and the
-/// thesis's F1 over two changes is not comparable).
+/// environment's own schedule, no noise, and the thesis's full budget
+/// (1500 episodes; MiniGrid 45000, ViZDoom 7500): a shorter run misses a
+/// change, and the
+/// thesis's F1 over two changes is not comparable.
 pub fn table3_row(config: &ExperimentConfig) -> Option<Table3Row> {
-    if config.env_overrides.schedule.is_some()
-        || config.velocity_noise != 0.0
-        || config.episodes < 1500
-    {
+    if config.env_overrides.schedule.is_some() || config.velocity_noise != 0.0 {
         return None;
     }
-    match config.env.as_str() {
-        "cartpole-ns" | "cartpole-ns-3" => Some(Table3Row::CartPole),
-        "lunarlander-ns" => Some(Table3Row::LunarLander),
-        _ => None,
-    }
+    let (row, budget) = match config.env.as_str() {
+        "cartpole-ns" | "cartpole-ns-3" => (Table3Row::CartPole, 1500),
+        "lunarlander-ns" => (Table3Row::LunarLander, 1500),
+        "minigrid-ns" => (Table3Row::MiniGrid, 45_000),
+        "vizdoom-ns" => (Table3Row::ViZDoom, 7500),
+        _ => return None,
+    };
+    (config.episodes >= budget).then_some(row)
 }
 
 /// A column of Table 4.1 (Chapter 4's ViZDoom scenarios): the scenario of
@@ -64,7 +70,9 @@ impl Table4Col {
 /// own schedule, no noise, at least 1500 episodes: nsrl's full budget for
 /// Chapter 4, which the thesis does not state).
 pub fn table4_col(config: &ExperimentConfig) -> Option<Table4Col> {
-    if config.name.starts_with("chapter5") {
+    // Chapter 3's quick ViZDoom preset runs `basic` at Chapter 4's budget;
+    // Table 4.1's numbers are not its.
+    if config.name.starts_with("chapter5") || config.name.starts_with("chapter3") {
         return None;
     }
     scenario_col(config)
@@ -137,6 +145,13 @@ mod tests {
             Some(Table3Row::LunarLander)
         );
         assert_eq!(table3_row(&c("lunarlander-ns", 600)), None);
+        assert_eq!(
+            table3_row(&c("minigrid-ns", 45_000)),
+            Some(Table3Row::MiniGrid)
+        );
+        assert_eq!(table3_row(&c("minigrid-ns", 3000)), None);
+        assert_eq!(table3_row(&c("vizdoom-ns", 7500)), Some(Table3Row::ViZDoom));
+        assert_eq!(table3_row(&c("vizdoom-basic-ns", 1500)), None);
         assert_eq!(table3_row(&c("cartpole-ns", 1000)), None);
         assert_eq!(table3_row(&c("cartpole-ns-5", 1500)), None);
         let mut noisy = c("cartpole-ns", 1500);

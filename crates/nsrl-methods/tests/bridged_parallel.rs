@@ -7,8 +7,9 @@
 //! Needs `python3` (or `$NSRL_PYTHON`) with Gymnasium; skipped (with a line
 //! saying why) when Gymnasium is not importable.
 
+mod common;
+use common::python_has;
 use std::path::PathBuf;
-use std::process::Command;
 
 use nsrl_envs::vector::VectorEnv;
 use nsrl_envs::Action;
@@ -17,22 +18,6 @@ use nsrl_methods::run::progress::NoProgress;
 use nsrl_methods::run::recorder::Recorder;
 use nsrl_methods::run::{make_envs, make_run_envs, run_one};
 use nsrl_methods::{ExperimentConfig, RunContext};
-
-fn python_has(module: &str) -> bool {
-    let python = std::env::var("NSRL_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&python)
-        .args(["-c", &format!("import {module}")])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !ok {
-        eprintln!(
-            "SKIPPED: Python module '{module}' is not importable by {python}; \
-             install it with: python3 -m pip install -r python/requirements.txt"
-        );
-    }
-    ok
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!(

@@ -510,6 +510,17 @@ fn defect3_change_points_past_the_budget_are_never_silent() {
     std::fs::remove_dir_all(&d).ok();
 }
 
+/// `nsrl run` on an experiment file of `text` in `d` fails with one line
+/// naming `needles` and exit code 2.
+fn run_file_one_line_exit_2(d: &Path, text: &str, needles: &[&str]) {
+    let f = d.join("bad.toml");
+    std::fs::write(&f, text).unwrap();
+    let out = d.join("out");
+    let _ = std::fs::remove_dir_all(&out);
+    let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    one_line_exit_2(o, needles);
+}
+
 #[test]
 fn chapter6_bad_input_names_the_cause() {
     // Issue 13: a skybox colour out of range, an unknown dmc task, a pixel
@@ -517,7 +528,6 @@ fn chapter6_bad_input_names_the_cause() {
     // line and exit code 2.
     let d = tmp("chapter6");
     std::fs::create_dir_all(&d).unwrap();
-    let f = d.join("c6.toml");
     let exp = |env: &str, method: &str, extra: &str| {
         format!("name = \"c6\"\nenv = \"{env}\"\nepisodes = 10\nseeds = 1\nmethods = [\"{method}\"]\n{extra}")
     };
@@ -547,11 +557,40 @@ fn chapter6_bad_input_names_the_cause() {
             &["method.llcd.planet.bit_depth", "1..=8"][..],
         ),
     ] {
-        std::fs::write(&f, text).unwrap();
-        let out = d.join("out");
-        let _ = std::fs::remove_dir_all(&out);
-        let o = nsrl(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-        one_line_exit_2(o, needles);
+        run_file_one_line_exit_2(&d, &text, needles);
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn darl_plus_model_bad_input_names_the_cause() {
+    // Issue 19: an unknown model class, a transition-table option out of
+    // range or set by darl-plus itself, and the image model on state
+    // vectors each give one line and exit code 2.
+    let d = tmp("darl-plus-model");
+    std::fs::create_dir_all(&d).unwrap();
+    let exp = |extra: &str| {
+        format!("name = \"m\"\nenv = \"cartpole\"\nepisodes = 10\nseeds = 1\nmethods = [\"darl-plus\"]\n[method.darl-plus]\n{extra}")
+    };
+    for (text, needles) in [
+        (
+            exp("model = \"grid\"\n"),
+            &["grid", "auto", "table", "image"][..],
+        ),
+        (
+            exp("[method.darl-plus.table]\nmin_rate = 2.0\n"),
+            &["method.darl-plus.table", "min_rate", "[0, 1]"][..],
+        ),
+        (
+            exp("[method.darl-plus.table]\nconfirm = 5\n"),
+            &["method.darl-plus.table.confirm", "set by darl-plus itself"][..],
+        ),
+        (
+            exp("model = \"image\"\n"),
+            &["model = \"image\" needs image observations"][..],
+        ),
+    ] {
+        run_file_one_line_exit_2(&d, &text, needles);
     }
     std::fs::remove_dir_all(&d).ok();
 }

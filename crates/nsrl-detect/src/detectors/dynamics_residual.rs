@@ -342,6 +342,42 @@ impl Default for DynamicsResidualConfig {
     }
 }
 
+/// Checks the episode rule's options shared by `dynamics-residual` and
+/// `transition-table`: `confirm` 1..=100, `refractory_episodes`
+/// 0..=100000, `remember_worlds` 0..=64, `match_window` 1..=100000.
+pub(crate) fn check_episode_rule(
+    confirm: usize,
+    refractory_episodes: u64,
+    remember_worlds: usize,
+    match_window: u64,
+) -> Result<()> {
+    if !(1..=100).contains(&confirm) {
+        return Err(bad("confirm", confirm, "an integer in 1..=100"));
+    }
+    if refractory_episodes > 100_000 {
+        return Err(bad(
+            "refractory_episodes",
+            refractory_episodes,
+            "an integer in 0..=100000",
+        ));
+    }
+    if remember_worlds > 64 {
+        return Err(bad(
+            "remember_worlds",
+            remember_worlds,
+            "an integer in 0..=64",
+        ));
+    }
+    if !(1..=100_000).contains(&match_window) {
+        return Err(bad(
+            "match_window",
+            match_window,
+            "an integer in 1..=100000",
+        ));
+    }
+    Ok(())
+}
+
 impl DynamicsResidualConfig {
     /// Checks every field's range.
     pub fn check(&self) -> Result<()> {
@@ -397,16 +433,6 @@ impl DynamicsResidualConfig {
                 "a finite number",
             ));
         }
-        if !(1..=100).contains(&self.confirm) {
-            return Err(bad("confirm", self.confirm, "an integer in 1..=100"));
-        }
-        if self.refractory_episodes > 100_000 {
-            return Err(bad(
-                "refractory_episodes",
-                self.refractory_episodes,
-                "an integer in 0..=100000",
-            ));
-        }
         if self.min_transitions < 1 {
             return Err(bad(
                 "min_transitions",
@@ -423,21 +449,12 @@ impl DynamicsResidualConfig {
         if !(self.var_floor >= 0.0 && self.var_floor.is_finite()) {
             return Err(bad("var_floor", self.var_floor, "a finite number >= 0"));
         }
-        if self.remember_worlds > 64 {
-            return Err(bad(
-                "remember_worlds",
-                self.remember_worlds,
-                "an integer in 0..=64",
-            ));
-        }
-        if !(1..=100_000).contains(&self.match_window) {
-            return Err(bad(
-                "match_window",
-                self.match_window,
-                "an integer in 1..=100000",
-            ));
-        }
-        Ok(())
+        check_episode_rule(
+            self.confirm,
+            self.refractory_episodes,
+            self.remember_worlds,
+            self.match_window,
+        )
     }
 
     /// The statistics of the per-episode test of `episode` (actions encoded

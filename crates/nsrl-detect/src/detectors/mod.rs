@@ -19,6 +19,7 @@
 //! | `page-hinkley` | [`page_hinkley::PageHinkley`] | a scalar / one column |
 //! | `adwin` | [`adwin::Adwin`] | a scalar / one column |
 //! | `dynamics-residual` | [`dynamics_residual::DynamicsResidual`] | one episode's transitions / `episode, s…, a…, s′…` |
+//! | `transition-table` | [`transition_table::TransitionTable`] | one episode's transitions (discrete observations) / `episode, s…, a…, s′…` |
 
 /// Adds the river-style inherent `drift_detected()` and `last_decision()`
 /// (both documented) to a detector type that keeps its last decision in a
@@ -122,5 +123,6 @@ pub mod page_hinkley;
 pub mod perm_kl;
 pub mod policy_distance;
 pub mod surprise_welch;
+pub mod transition_table;
 mod two_window;
 pub mod wmmd;

@@ -476,6 +476,12 @@ pub trait GradientMethodDef: Send + Sync {
         let _ = o;
         Ok(config.ppo.resolve()?.n_envs)
     }
+    /// Checks its options against the experiment (e.g. against a native
+    /// environment's spaces) before any run starts. Default: nothing more.
+    fn check_config(&self, o: &Self::Options, config: &ExperimentConfig) -> Result<()> {
+        let _ = (o, config);
+        Ok(())
+    }
     /// Its adapter for one run, for `learner`.
     fn adapter(
         &self,
@@ -532,8 +538,8 @@ impl<T: GradientMethodDef> MethodDef for Gradient<T> {
     fn oracle_mode(&self) -> OracleMode {
         self.0.oracle_mode()
     }
-    fn check(&self, _config: &ExperimentConfig, options: &toml::Table) -> Result<()> {
-        self.options(options).map(|_| ())
+    fn check(&self, config: &ExperimentConfig, options: &toml::Table) -> Result<()> {
+        self.0.check_config(&self.options(options)?, config)
     }
     fn resolved(&self, config: &ExperimentConfig, options: &toml::Table) -> Result<toml::Value> {
         let o = self.options(options)?;

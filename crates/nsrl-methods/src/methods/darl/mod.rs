@@ -186,6 +186,28 @@ impl GradientMethodDef for Darl {
             }
             (Some(Table3Row::LunarLander), "darl-policy-only") => (Some(0.46), None),
             (Some(Table3Row::LunarLander), "darl-episodic-only") => (Some(0.4), None),
+            // MiniGrid: Table 3.3 at S = 1000, Table 3.6's other windows,
+            // Table 3.4's ablation.
+            (Some(Table3Row::MiniGrid), "darl") => match o.policy_window {
+                1000 => (Some(1.0), None),
+                200 => (Some(0.0), None),
+                400 | 600 => (Some(0.5), None),
+                800 => (Some(0.8), None),
+                _ => (None, None),
+            },
+            (Some(Table3Row::MiniGrid), "darl-policy-only") => (Some(0.4), None),
+            (Some(Table3Row::MiniGrid), "darl-episodic-only") => (Some(0.57), None),
+            // ViZDoom: Table 3.3 at S = 300; Table 3.6's ViZDoom column is
+            // garbled in the text between (six F1 values for five
+            // windows), so only its ends are taken.
+            (Some(Table3Row::ViZDoom), "darl") => match o.policy_window {
+                300 => (Some(1.0), None),
+                60 => (Some(0.57), None),
+                120 => (Some(0.67), None),
+                _ => (None, None),
+            },
+            (Some(Table3Row::ViZDoom), "darl-policy-only") => (Some(0.67), None),
+            (Some(Table3Row::ViZDoom), "darl-episodic-only") => (Some(0.57), None),
             _ => (None, None),
         };
         Thesis { f1, detected }

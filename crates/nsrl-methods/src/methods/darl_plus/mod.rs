@@ -18,6 +18,19 @@
 //! transitions it fed, `transitions.csv`, in the row layout `nsrl detect`
 //! reads).
 //!
+//! The model class follows the observation space (`model = "auto"`, the
+//! default; [`ObsModel`]): on state vectors the linear residual model
+//! above; on discrete observations (a `Discrete` or `MultiDiscrete` space,
+//! or a small grid of integer symbols such as MiniGrid's 7 × 7 × 3 view: a
+//! box of shape h × w × c with h·w < [`IMAGE_MIN_PIXELS`] and integer
+//! bounds) nsrl-detect's `transition-table`, the count-based model of
+//! P(s′ | s, a) (an exact repeat of a state is informative there, a
+//! residual is not: the values are symbols), with the same `confirm`,
+//! `refractory_episodes` and world memory; on images (ViZDoom's frames) the
+//! residual model on the features of a fixed random conv encoder, episodes
+//! pooled in groups ([`EncodedDetector`], `image`, `encoder_features`:
+//! bada-plus's image rule, chosen on ViZDoom `basic` dev seeds).
+//!
 //! At a change it does what pays on schedules nobody tuned to (issue 18):
 //! by default (`adapter = "reuse"`, [`ReuseAdapter`]) the detector keeps
 //! the dynamics models of the worlds it has left (`remember_worlds`) and
@@ -32,16 +45,19 @@
 //! ([`crate::suite`]) it earned less than PPO on most schedules, `reuse`
 //! on none by more than 3 % (issue 18's closing note has the numbers).
 
+mod encoded;
 mod reuse;
 #[cfg(test)]
 mod study;
 
+pub use encoded::{detector_for, EncodedDetector, ImageRule};
 pub use reuse::ReuseAdapter;
 
 use nsrl_agents::learner::Learner;
 use nsrl_detect::detectors::dynamics_residual::{
     ActionEncoding, DynamicsResidual, DynamicsResidualConfig, EpisodeTest, ResidualRule, Transition,
 };
+use nsrl_detect::detectors::transition_table::{TransitionTable, TransitionTableConfig};
 use nsrl_envs::schedule::{Schedule, Stage};
 use nsrl_envs::Space;
 use serde::{Deserialize, Serialize};
@@ -69,6 +85,62 @@ pub enum AdapterKind {
     /// `norm_constraint`) from the stored policies ([`DarlAdapter`]).
     Constraints,
 }
+
+/// The one-step model darl-plus tests transitions against (`model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObsModel {
+    /// Chosen by the observation space ([`ObsModel::resolve`]).
+    #[default]
+    Auto,
+    /// The linear residual model (`dynamics-residual`): state vectors.
+    Linear,
+    /// The transition table (`transition-table`): discrete observations.
+    Table,
+    /// The linear residual model on a fixed conv encoder's features,
+    /// episodes pooled ([`EncodedDetector`]): images.
+    Image,
+}
+
+/// A box of shape h × w × c with at least this many pixels (h·w) is an
+/// image, not a grid of symbols (32 × 32: CIFAR's size; MiniGrid's view has
+/// 49, ViZDoom's frames 5 120).
+pub const IMAGE_MIN_PIXELS: usize = 32 * 32;
+
+/// Whether `obs` holds discrete observations: a `Discrete` or
+/// `MultiDiscrete` space, or a box of shape h × w × c with h·w <
+/// [`IMAGE_MIN_PIXELS`] whose bounds are finite integers.
+pub fn discrete_observations(obs: &Space) -> bool {
+    match obs {
+        Space::Discrete { .. } | Space::MultiDiscrete { .. } => true,
+        Space::Box { low, high, shape } => {
+            shape.len() == 3
+                && shape[0] * shape[1] < IMAGE_MIN_PIXELS
+                && low
+                    .iter()
+                    .chain(high)
+                    .all(|v| v.is_finite() && v.fract() == 0.0)
+        }
+    }
+}
+
+impl ObsModel {
+    /// The model for `obs`: `auto` is `table` on
+    /// [`discrete_observations`], `image` on other boxes of shape
+    /// h × w × c, `linear` otherwise.
+    pub fn resolve(self, obs: &Space) -> ObsModel {
+        match (self, obs) {
+            (ObsModel::Auto, _) if discrete_observations(obs) => ObsModel::Table,
+            (ObsModel::Auto, Space::Box { shape, .. }) if shape.len() == 3 => ObsModel::Image,
+            (ObsModel::Auto, _) => ObsModel::Linear,
+            (m, _) => m,
+        }
+    }
+}
+
+/// The largest state vector the linear residual model takes (CartPole 4,
+/// LunarLander 8).
+pub const MAX_STATE_DIM: usize = 256;
 
 /// darl-plus's options (`[method.darl-plus]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -108,6 +180,19 @@ pub struct DarlPlusOptions {
     /// and `confirm`, `null_margin`, `refractory_episodes` are the ones
     /// above).
     pub detector: DynamicsResidualConfig,
+    /// `auto` (by the observation space), `linear`, `table` or `image`.
+    pub model: ObsModel,
+    /// Features per frame of the fixed encoder on image observations.
+    /// 1 … 256.
+    pub encoder_features: usize,
+    /// The rule on image observations (replaces `confirm`, `null_margin`
+    /// and `detector.min_q` there).
+    pub image: ImageRule,
+    /// The transition table's other options (nsrl-detect's
+    /// `transition-table`; the dimensions, `confirm`,
+    /// `refractory_episodes`, `remember_worlds` and `match_window` come
+    /// from darl-plus).
+    pub table: TransitionTableConfig,
 }
 
 impl Default for DarlPlusOptions {
@@ -124,6 +209,13 @@ impl Default for DarlPlusOptions {
             max_memories: 8,
             log_transitions: false,
             detector: DynamicsResidualConfig::default(),
+            model: ObsModel::Auto,
+            encoder_features: 16,
+            image: ImageRule::default(),
+            table: TransitionTableConfig {
+                min_episodes: 20,
+                ..TransitionTableConfig::default()
+            },
         }
     }
 }
@@ -150,6 +242,24 @@ impl DarlPlusOptions {
             },
             match_window: self.match_window,
             ..self.detector.clone()
+        }
+    }
+}
+
+impl DarlPlusOptions {
+    /// The transition table's full config for the given spaces.
+    pub fn table_config(&self, obs: &Space, act: &Space) -> TransitionTableConfig {
+        TransitionTableConfig {
+            state_dim: obs.flat_dim(),
+            action_dim: act.flat_dim().max(1),
+            confirm: self.confirm,
+            refractory_episodes: self.refractory_episodes,
+            remember_worlds: match self.adapter {
+                AdapterKind::Reuse => self.max_memories,
+                AdapterKind::Constraints => 0,
+            },
+            match_window: self.match_window,
+            ..self.table.clone()
         }
     }
 }
@@ -189,14 +299,80 @@ impl MethodOptions for DarlPlusOptions {
             }
         }
         own.check()
-            .map_err(|e| ExperimentError::Invalid(format!("method.{key}.detector: {e}")))
+            .map_err(|e| ExperimentError::Invalid(format!("method.{key}.detector: {e}")))?;
+        let d = TransitionTableConfig::default();
+        let t = &self.table;
+        for (name, set) in [
+            ("state_dim", t.state_dim != d.state_dim),
+            ("action_dim", t.action_dim != d.action_dim),
+            ("confirm", t.confirm != d.confirm),
+            (
+                "refractory_episodes",
+                t.refractory_episodes != d.refractory_episodes,
+            ),
+            ("remember_worlds", t.remember_worlds != d.remember_worlds),
+            ("match_window", t.match_window != d.match_window),
+        ] {
+            if set {
+                return Err(ExperimentError::Invalid(format!(
+                    "method.{key}.table.{name} is set by darl-plus itself; set method.{key}.{name} (where it exists) instead"
+                )));
+            }
+        }
+        t.check()
+            .map_err(|e| ExperimentError::Invalid(format!("method.{key}.table: {e}")))?;
+        self.image.check(key)?;
+        int_in(
+            &format!("method.{key}.encoder_features"),
+            self.encoder_features,
+            1,
+            MAX_STATE_DIM,
+        )
     }
 }
 
-/// darl-plus's detector: nsrl-detect's `dynamics-residual` fed one
-/// episode's transitions at a time.
+/// The test behind darl-plus's detector.
+enum Inner {
+    Residual(DynamicsResidual),
+    Table(TransitionTable),
+}
+
+impl Inner {
+    fn update_episode(
+        &mut self,
+        index: u64,
+        tr: &[Transition],
+    ) -> std::result::Result<nsrl_detect::Decision, nsrl_detect::DetectError> {
+        match self {
+            Inner::Residual(d) => d.update_episode(index, tr),
+            Inner::Table(d) => d.update_episode(i64::try_from(index).unwrap_or(i64::MAX), tr),
+        }
+    }
+    fn recognised(&self) -> Option<usize> {
+        match self {
+            Inner::Residual(d) => d.recognised(),
+            Inner::Table(d) => d.recognised(),
+        }
+    }
+    fn last_onset(&self) -> Option<i64> {
+        match self {
+            Inner::Residual(d) => d.last_onset(),
+            Inner::Table(d) => d.last_onset(),
+        }
+    }
+    fn world(&self) -> usize {
+        match self {
+            Inner::Residual(d) => d.world(),
+            Inner::Table(d) => d.world(),
+        }
+    }
+}
+
+/// darl-plus's detector: nsrl-detect's `dynamics-residual` (state vectors)
+/// or `transition-table` (discrete observations) fed one episode's
+/// transitions at a time.
 pub struct DarlPlusDetector {
-    det: DynamicsResidual,
+    det: Inner,
     state_dim: usize,
     log: Option<ReplayLog>,
     onset: Option<u64>,
@@ -213,25 +389,41 @@ impl DarlPlusDetector {
         seed: u64,
         log: Option<ReplayLog>,
     ) -> Result<Self> {
-        let cfg = o.detector_config(obs, act);
-        let state_dim = cfg.state_dim;
+        let det = match o.model.resolve(obs) {
+            ObsModel::Table => Inner::Table(o.table_config(obs, act).build(seed).map_err(det_err)?),
+            _ => {
+                let d = obs.flat_dim();
+                if d > MAX_STATE_DIM {
+                    return Err(ExperimentError::Invalid(format!(
+                        "darl-plus's linear model reads state vectors of at most {MAX_STATE_DIM} values; this environment's observations are {d} values; allowed: state vectors, discrete observations (model = \"table\"), images (model = \"image\", through detector_for)"
+                    )));
+                }
+                Inner::Residual(o.detector_config(obs, act).build(seed).map_err(det_err)?)
+            }
+        };
         Ok(Self {
-            det: cfg.build(seed).map_err(det_err)?,
-            state_dim,
+            det,
+            state_dim: obs.flat_dim(),
             log,
             onset: None,
             recognised: None,
         })
     }
 
-    /// Records every episode's test (studies).
+    /// Records every episode's test (studies; the residual model's).
     pub fn set_trace(&mut self, on: bool) {
-        self.det.set_trace(on);
+        match &mut self.det {
+            Inner::Residual(d) => d.set_trace(on),
+            Inner::Table(d) => d.set_trace(on),
+        }
     }
 
-    /// The tests recorded so far.
+    /// The residual model's tests recorded so far (`None` with the table).
     pub fn trace(&self) -> Option<&[EpisodeTest]> {
-        self.det.trace()
+        match &self.det {
+            Inner::Residual(d) => d.trace(),
+            Inner::Table(_) => None,
+        }
     }
 }
 
@@ -351,27 +543,17 @@ impl GradientMethodDef for DarlPlus {
         "darl-plus"
     }
     fn summary(&self) -> &'static str {
-        "nsrl: dynamics-residual detector (3-episode confirmation); resumes a recognised world's best learner"
+        "nsrl: a one-step dynamics-model detector by observation space (residuals, transition table, encoded frames; 3-episode confirmation); resumes a recognised world's best learner"
     }
     fn detector(
         &self,
         o: &DarlPlusOptions,
         ctx: &RunContext<'_>,
     ) -> Result<Box<dyn ChangeDetector>> {
-        let log = if o.log_transitions {
-            let ad = ctx.act_space.flat_dim().max(1);
-            let header = transitions_header(ctx.obs_space.flat_dim(), ad);
-            Some(ReplayLog::open(&ctx.dir.join("transitions.csv"), &header)?)
-        } else {
-            None
-        };
-        Ok(Box::new(DarlPlusDetector::new(
-            o,
-            ctx.obs_space,
-            ctx.act_space,
-            ctx.seed,
-            log,
-        )?))
+        detector_for(o, ctx)
+    }
+    fn check_config(&self, o: &DarlPlusOptions, config: &ExperimentConfig) -> Result<()> {
+        encoded::check_model(o, config)
     }
     fn adapter(
         &self,
@@ -469,6 +651,47 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_model_follows_the_observation_space() {
+        let auto = ObsModel::Auto;
+        // MiniGrid's view: 7 x 7 x 3 bytes of symbols.
+        let grid = Space::box_uniform(0.0, 255.0, vec![7, 7, 3]);
+        assert_eq!(auto.resolve(&grid), ObsModel::Table);
+        assert_eq!(auto.resolve(&Space::discrete(16)), ObsModel::Table);
+        // CartPole's state; a ViZDoom frame (64 x 80: an image, not a grid).
+        let state = Space::box_uniform(-1.0, 1.0, vec![4]);
+        assert_eq!(auto.resolve(&state), ObsModel::Linear);
+        assert!(!discrete_observations(&Space::box_uniform(
+            0.0,
+            255.0,
+            vec![64, 80, 1]
+        )));
+        // A grid with real-valued bounds is not one of symbols.
+        assert!(!discrete_observations(&Space::box_uniform(
+            0.0,
+            0.5,
+            vec![7, 7, 3]
+        )));
+        assert_eq!(ObsModel::Linear.resolve(&grid), ObsModel::Linear);
+        let o = DarlPlusOptions::default();
+        let t = o.table_config(&grid, &Space::discrete(3));
+        assert_eq!(
+            (t.state_dim, t.action_dim, t.confirm, t.refractory_episodes),
+            (147, 1, 3, 50)
+        );
+        assert_eq!(t.remember_worlds, o.max_memories);
+        // Too many values for the linear model: a clear error.
+        let frame = Space::box_uniform(0.0, 255.0, vec![64, 80, 1]);
+        let e = DarlPlusDetector::new(&o, &frame, &Space::discrete(3), 0, None)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("at most 256 values") && e.contains("5120"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn its_options_and_the_detectors_own_are_kept_apart() {
         let o = DarlPlusOptions::default();
         o.check("darl-plus").unwrap();
@@ -490,6 +713,17 @@ mod tests {
         bad.detector.confirm = 2;
         let e = bad.check("darl-plus").unwrap_err().to_string();
         assert!(e.contains("method.darl-plus.confirm"), "{e}");
+        let mut bad = DarlPlusOptions::default();
+        bad.table.confirm = 2;
+        let e = bad.check("darl-plus").unwrap_err().to_string();
+        assert!(e.contains("method.darl-plus.table.confirm"), "{e}");
+        let mut bad = DarlPlusOptions::default();
+        bad.table.min_rate = -0.5;
+        let e = bad.check("darl-plus").unwrap_err().to_string();
+        assert!(
+            e.contains("method.darl-plus.table") && e.contains("min_rate"),
+            "{e}"
+        );
         let bad = DarlPlusOptions {
             confirm: 0,
             ..Default::default()

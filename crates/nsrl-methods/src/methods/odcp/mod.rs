@@ -147,6 +147,8 @@ impl GradientMethodDef for Odcp {
         let f1 = match (table3_row(config), label) {
             (Some(Table3Row::CartPole), "odcp") => 0.67,
             (Some(Table3Row::LunarLander), "odcp") => 0.5,
+            (Some(Table3Row::MiniGrid), "odcp") => 0.4,
+            (Some(Table3Row::ViZDoom), "odcp") => 0.4,
             _ => return Thesis::default(),
         };
         Thesis {
