@@ -331,7 +331,7 @@ pub struct TransitionTable {
     /// Anomalous episodes held out of the reference: index and keys.
     pending: Vec<(i64, Vec<Keys>)>,
     /// Accepted episodes waiting to join the reference (`lag_episodes`).
-    queue: VecDeque<(i64, Vec<Keys>)>,
+    queue: VecDeque<Vec<Keys>>,
     last_declared: Option<i64>,
     next_index: i64,
     /// Past worlds: number and table, oldest first.
@@ -414,10 +414,10 @@ impl TransitionTable {
             extent: Some(rate),
         };
         if !t.anomalous {
-            for (i, ep) in std::mem::take(&mut self.pending) {
-                self.accept(i, ep);
+            for (_, ep) in std::mem::take(&mut self.pending) {
+                self.accept(ep);
             }
-            self.accept(index, keys);
+            self.accept(keys);
             self.last = d;
             return Ok(d);
         }
@@ -432,14 +432,10 @@ impl TransitionTable {
             .is_none_or(|i| (index - i) as u64 >= self.cfg.refractory_episodes);
         let mut old = std::mem::take(&mut self.table);
         let onset = pending[0].0;
-        // Accepted episodes still waiting: before the onset they were the
-        // old world's, after it (ordinary-looking ones) the new world's.
-        for (i, ep) in std::mem::take(&mut self.queue) {
-            if i < onset {
-                old.add(&ep);
-            } else {
-                self.table.add(&ep);
-            }
+        // Accepted episodes still waiting are the old world's: an accepted
+        // episode ends a pending run, so all of them came before this one.
+        for ep in std::mem::take(&mut self.queue) {
+            old.add(&ep);
         }
         for (_, ep) in &pending {
             self.table.add(ep);
@@ -465,11 +461,11 @@ impl TransitionTable {
 
     /// An episode that joins the reference: it waits `lag_episodes`
     /// episodes in the queue first.
-    fn accept(&mut self, index: i64, keys: Vec<Keys>) {
+    fn accept(&mut self, keys: Vec<Keys>) {
         self.remember_since_change(&keys);
-        self.queue.push_back((index, keys));
+        self.queue.push_back(keys);
         while self.queue.len() > self.cfg.lag_episodes {
-            if let Some((_, ep)) = self.queue.pop_front() {
+            if let Some(ep) = self.queue.pop_front() {
                 self.table.add(&ep);
             }
         }
