@@ -118,14 +118,14 @@ pub const LUNARLANDER_WINDOW: i64 = 300;
 /// 1500 episodes), [`lunarlander_ppo`], 10 seeds, and DARL's S = 300 when
 /// a DARL variant runs.
 pub fn lunarlander(name: &str, methods: &[&str]) -> ExperimentConfig {
-    let c = ExperimentConfig::new(name, "lunarlander-ns", 1500, 10, methods);
-    thesis_learner(c, lunarlander_ppo(), LUNARLANDER_WINDOW)
+    let mut c = ExperimentConfig::new(name, "lunarlander-ns", 1500, 10, methods);
+    c.ppo = lunarlander_ppo();
+    with_darl_window(c, LUNARLANDER_WINDOW)
 }
 
-/// `c` with the PPO `ppo` and, when a DARL variant (not darl-plus) runs,
-/// DARL's window S = `window` updates.
-fn thesis_learner(mut c: ExperimentConfig, ppo: PpoSection, window: i64) -> ExperimentConfig {
-    c.ppo = ppo;
+/// `c` with DARL's window S = `window` updates when a DARL variant (not
+/// darl-plus) runs.
+fn with_darl_window(mut c: ExperimentConfig, window: i64) -> ExperimentConfig {
     if c.methods
         .iter()
         .any(|m| m.starts_with("darl") && !m.starts_with("darl-plus"))
@@ -156,8 +156,9 @@ pub const MINIGRID_WINDOW: i64 = 1000;
 /// A MiniGrid experiment: minigrid-ns (the wall's gap at episodes 15000
 /// and 30000 of 45000), [`minigrid_ppo`], 10 seeds, DARL's S = 1000.
 pub fn minigrid(name: &str, methods: &[&str]) -> ExperimentConfig {
-    let c = ExperimentConfig::new(name, "minigrid-ns", 45_000, 10, methods);
-    thesis_learner(c, minigrid_ppo(), MINIGRID_WINDOW)
+    let mut c = ExperimentConfig::new(name, "minigrid-ns", 45_000, 10, methods);
+    c.ppo = minigrid_ppo();
+    with_darl_window(c, MINIGRID_WINDOW)
 }
 
 /// A MiniGrid experiment in minutes: the same room (its Gymnasium id) with
@@ -196,8 +197,9 @@ pub const VIZDOOM_WINDOW: i64 = 300;
 /// A ViZDoom experiment: vizdoom-ns (changes at episodes 2500 and 5000 of
 /// 7500), [`vizdoom_ppo`], 10 seeds, DARL's S = 300.
 pub fn vizdoom(name: &str, methods: &[&str]) -> ExperimentConfig {
-    let c = ExperimentConfig::new(name, "vizdoom-ns", 7500, 10, methods);
-    thesis_learner(c, vizdoom_ppo(), VIZDOOM_WINDOW)
+    let mut c = ExperimentConfig::new(name, "vizdoom-ns", 7500, 10, methods);
+    c.ppo = vizdoom_ppo();
+    with_darl_window(c, VIZDOOM_WINDOW)
 }
 
 /// A ViZDoom experiment in minutes: vizdoom-basic-ns (the same three
@@ -205,8 +207,24 @@ pub fn vizdoom(name: &str, methods: &[&str]) -> ExperimentConfig {
 /// learner (rollout 128, which learns `basic` in 1500 episodes), 3 seeds.
 pub fn vizdoom_quick(name: &str, methods: &[&str]) -> ExperimentConfig {
     let c = crate::methods::bada::presets::vizdoom(name, "vizdoom-basic-ns", 3, methods);
-    let ppo = c.ppo.clone();
-    thesis_learner(c, ppo, VIZDOOM_WINDOW)
+    with_darl_window(c, VIZDOOM_WINDOW)
+}
+
+/// Table 3.6's sweep: `darl` alone in `make`'s experiment, one per window
+/// S (updates), named `<prefix>-<S>`.
+pub(crate) fn window_sweep(
+    prefix: &str,
+    windows: &[i64],
+    make: fn(&str, &[&str]) -> ExperimentConfig,
+) -> Vec<ExperimentConfig> {
+    windows
+        .iter()
+        .map(|&w| {
+            let mut c = make(&format!("{prefix}-{w}"), &["darl"]);
+            c.set_option("darl", "policy_window", w);
+            c
+        })
+        .collect()
 }
 
 /// The presets that compare several methods (the registry adds those of
@@ -272,14 +290,7 @@ pub fn shared() -> Vec<Preset> {
         Preset {
             name: "chapter3-lunarlander-window",
             description: "Table 3.6/3.7 on lunarlander-ns: DARL with windows S = 150..400",
-            experiments: [150, 200, 250, 300, 350, 400]
-                .iter()
-                .map(|&w| {
-                    let mut c = lunarlander(&format!("chapter3-lunarlander-window-{w}"), &["darl"]);
-                    c.set_option("darl", "policy_window", w as i64);
-                    c
-                })
-                .collect(),
+            experiments: window_sweep("chapter3-lunarlander-window", &[150, 200, 250, 300, 350, 400], lunarlander),
         },
         Preset {
             name: "chapter3-minigrid",
@@ -301,14 +312,7 @@ pub fn shared() -> Vec<Preset> {
         Preset {
             name: "chapter3-minigrid-window",
             description: "Table 3.6 on minigrid-ns: DARL with windows S = 200..1000",
-            experiments: [200, 400, 600, 800, 1000]
-                .iter()
-                .map(|&w| {
-                    let mut c = minigrid(&format!("chapter3-minigrid-window-{w}"), &["darl"]);
-                    c.set_option("darl", "policy_window", w as i64);
-                    c
-                })
-                .collect(),
+            experiments: window_sweep("chapter3-minigrid-window", &[200, 400, 600, 800, 1000], minigrid),
         },
         Preset {
             name: "chapter3-vizdoom",
@@ -330,14 +334,7 @@ pub fn shared() -> Vec<Preset> {
         Preset {
             name: "chapter3-vizdoom-window",
             description: "Table 3.6 on vizdoom-ns: DARL with windows S = 60..300",
-            experiments: [60, 120, 180, 240, 300]
-                .iter()
-                .map(|&w| {
-                    let mut c = vizdoom(&format!("chapter3-vizdoom-window-{w}"), &["darl"]);
-                    c.set_option("darl", "policy_window", w as i64);
-                    c
-                })
-                .collect(),
+            experiments: window_sweep("chapter3-vizdoom-window", &[60, 120, 180, 240, 300], vizdoom),
         },
         Preset {
             name: "chapter3-table3.3",

@@ -38,7 +38,7 @@ use crate::config::{int_in, real, ExperimentConfig};
 use crate::error::Result;
 use crate::gradient::{Adapter, ChangeDetector, GradientMethodDef, MethodOptions};
 use crate::method::{RunContext, Thesis};
-use crate::presets::{base, Preset};
+use crate::presets::{base, window_sweep, Preset};
 use crate::thesis::{table3_row, Table3Row};
 pub use adapter::DarlAdapter;
 pub use detector::{DarlDetector, Mode};
@@ -222,14 +222,11 @@ impl GradientMethodDef for Darl {
         vec![Preset {
             name: "chapter3-window",
             description: "Table 3.6/3.7: DARL with windows S = 100..350",
-            experiments: [100, 150, 200, 250, 300, 350]
-                .iter()
-                .map(|&w| {
-                    let mut c = base(&format!("chapter3-window-{w}"), "cartpole-ns", &["darl"]);
-                    c.set_option("darl", "policy_window", w as i64);
-                    c
-                })
-                .collect(),
+            experiments: window_sweep(
+                "chapter3-window",
+                &[100, 150, 200, 250, 300, 350],
+                |name, methods| base(name, "cartpole-ns", methods),
+            ),
         }]
     }
     fn est_run_s(&self) -> f64 {

@@ -236,17 +236,21 @@ impl DarlPlusOptions {
             confirm: self.confirm,
             null_margin: self.null_margin,
             refractory_episodes: self.refractory_episodes,
-            remember_worlds: match self.adapter {
-                AdapterKind::Reuse => self.max_memories,
-                AdapterKind::Constraints => 0,
-            },
+            remember_worlds: self.remember_worlds(),
             match_window: self.match_window,
             ..self.detector.clone()
         }
     }
-}
 
-impl DarlPlusOptions {
+    /// The past worlds the detector keeps: `max_memories` with `reuse`,
+    /// none with `constraints`.
+    fn remember_worlds(&self) -> usize {
+        match self.adapter {
+            AdapterKind::Reuse => self.max_memories,
+            AdapterKind::Constraints => 0,
+        }
+    }
+
     /// The transition table's full config for the given spaces.
     pub fn table_config(&self, obs: &Space, act: &Space) -> TransitionTableConfig {
         TransitionTableConfig {
@@ -254,13 +258,21 @@ impl DarlPlusOptions {
             action_dim: act.flat_dim().max(1),
             confirm: self.confirm,
             refractory_episodes: self.refractory_episodes,
-            remember_worlds: match self.adapter {
-                AdapterKind::Reuse => self.max_memories,
-                AdapterKind::Constraints => 0,
-            },
+            remember_worlds: self.remember_worlds(),
             match_window: self.match_window,
             ..self.table.clone()
         }
+    }
+}
+
+/// Refuses a field of `[method.<key>.<section>]` that darl-plus sets
+/// itself (`set`: the field differs from its default).
+fn owned_by_darl_plus(key: &str, section: &str, fields: &[(&str, bool)]) -> Result<()> {
+    match fields.iter().find(|(_, set)| *set) {
+        Some((name, _)) => Err(ExperimentError::Invalid(format!(
+            "method.{key}.{section}.{name} is set by darl-plus itself; set method.{key}.{name} (where it exists) instead"
+        ))),
+        None => Ok(()),
     }
 }
 
@@ -280,7 +292,7 @@ impl MethodOptions for DarlPlusOptions {
         check_memory(key, self.memory_states, self.max_memories)?;
         let d = DynamicsResidualConfig::default();
         let own = &self.detector;
-        for (name, set) in [
+        let owned = [
             ("confirm", own.confirm != d.confirm),
             ("null_margin", own.null_margin != d.null_margin),
             (
@@ -291,18 +303,13 @@ impl MethodOptions for DarlPlusOptions {
             ("action_encoding", own.action_encoding != d.action_encoding),
             ("remember_worlds", own.remember_worlds != d.remember_worlds),
             ("match_window", own.match_window != d.match_window),
-        ] {
-            if set {
-                return Err(ExperimentError::Invalid(format!(
-                    "method.{key}.detector.{name} is set by darl-plus itself; set method.{key}.{name} (where it exists) instead"
-                )));
-            }
-        }
+        ];
+        owned_by_darl_plus(key, "detector", &owned)?;
         own.check()
             .map_err(|e| ExperimentError::Invalid(format!("method.{key}.detector: {e}")))?;
         let d = TransitionTableConfig::default();
         let t = &self.table;
-        for (name, set) in [
+        let owned = [
             ("state_dim", t.state_dim != d.state_dim),
             ("action_dim", t.action_dim != d.action_dim),
             ("confirm", t.confirm != d.confirm),
@@ -312,13 +319,8 @@ impl MethodOptions for DarlPlusOptions {
             ),
             ("remember_worlds", t.remember_worlds != d.remember_worlds),
             ("match_window", t.match_window != d.match_window),
-        ] {
-            if set {
-                return Err(ExperimentError::Invalid(format!(
-                    "method.{key}.table.{name} is set by darl-plus itself; set method.{key}.{name} (where it exists) instead"
-                )));
-            }
-        }
+        ];
+        owned_by_darl_plus(key, "table", &owned)?;
         t.check()
             .map_err(|e| ExperimentError::Invalid(format!("method.{key}.table: {e}")))?;
         self.image.check(key)?;
