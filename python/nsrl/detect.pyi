@@ -157,7 +157,7 @@ class DynamicsResidual(_ById):
     ``"one-hot"`` with the action index) fix the widths."""
 
     ID: ClassVar[str]
-    def __new__(cls, seed: int = 0, *, action_dim: int = 1, action_encoding: str = 'raw', alpha: float = 0.05, bonferroni_n: int = 1000, confirm: int = 1, empirical_null: bool = True, features: str = 'linear', log10_threshold: float = 4.0, match_window: int = 30, max_reference_episodes: int = 0, min_episodes: int = 5, min_q: float = 10.0, min_transitions: int = 300, null_margin: float = 0.0, refractory_episodes: int = 0, remember_worlds: int = 0, ridge: float = 1e-09, rule: str = 'f-test', state_dim: int = 0, target: str = 'delta', var_floor: float = 1e-10) -> "DynamicsResidual": ...
+    def __new__(cls, seed: int = 0, *, action_dim: int = 1, action_encoding: str = 'raw', alpha: float = 0.05, bonferroni_n: int = 1000, confirm: int = 1, empirical_null: bool = True, features: str = 'linear', log10_threshold: float = 4.0, match_window: int = 30, max_reference_episodes: int = 0, min_episodes: int = 5, min_q: float = 10.0, min_transitions: int = 300, null_margin: float = 0.0, refractory_episodes: int = 0, remember_worlds: int = 0, reset_test: bool = False, ridge: float = 1e-09, rule: str = 'f-test', state_dim: int = 0, target: str = 'delta', var_floor: float = 1e-10) -> "DynamicsResidual": ...
     def update_transitions(
         self, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike, episode: Optional[int] = None
     ) -> bool:

@@ -433,6 +433,8 @@ impl ExperimentConfig {
         }
         int_in("episodes", self.episodes, 10, 1_000_000)?;
         int_in("seeds", self.seeds, 1, 100)?;
+        // Seeds stay exact as f64 and first_seed + seeds cannot overflow.
+        int_in("first_seed", self.first_seed, 0, 1u64 << 48)?;
         if self.methods.is_empty() {
             return Err(ExperimentError::field(
                 "methods",

@@ -19,7 +19,7 @@
 //! | `chapter3-minigrid-quick` | the same methods in minutes: the MiniGrid room with the changes at episodes 1000, 2000 of 3000, 3 seeds (DARL's S = 1000 updates never fills there) |
 //! | `chapter3-minigrid-ablation`, `chapter3-minigrid-window` | Table 3.4 and Table 3.6 (S = 200 … 1000) on minigrid-ns, 10 seeds |
 //! | `chapter3-vizdoom` | Table 3.3 ViZDoom row: vizdoom-ns (simpler_basic → basic → basic at light 0.5 at episodes 2500, 5000 of 7500); the same methods; [`vizdoom_ppo`]; S = 300; 10 seeds |
-//! | `chapter3-vizdoom-quick` | the same methods on vizdoom-basic-ns (the same three looks at episodes 500, 1000 of 1500) with Chapter 4's learner (rollout 128), 3 seeds |
+//! | `chapter3-vizdoom-quick` | the same methods but `odcp` (hours on frames, [`vizdoom_quick`]) on vizdoom-basic-ns (the same three looks at episodes 500, 1000 of 1500) with Chapter 4's learner (rollout 128), 3 seeds |
 //! | `chapter3-vizdoom-ablation`, `chapter3-vizdoom-window` | Table 3.4 and Table 3.6 (S = 60 … 300) on vizdoom-ns, 10 seeds |
 //! | `chapter3-table3.3` | Table 3.3's four rows (the experiments of `chapter3-cartpole`, `chapter3-lunarlander`, `chapter3-minigrid` and `chapter3-vizdoom`, 10 seeds each) and one table over them, `runs/chapter3-table3.3.md` |
 //! | `chapter3-table3.3-quick` | the same at 3 seeds, LunarLander at 600 episodes (its thesis F1, over two changes, is then not comparable and shows as `–`), MiniGrid and ViZDoom as their `-quick` presets |
@@ -205,8 +205,13 @@ pub fn vizdoom(name: &str, methods: &[&str]) -> ExperimentConfig {
 /// A ViZDoom experiment in minutes: vizdoom-basic-ns (the same three
 /// looks, changes at episodes 500 and 1000 of 1500) with Chapter 4's
 /// learner (rollout 128, which learns `basic` in 1500 episodes), 3 seeds.
+/// `odcp` is left out of `methods`: on 64 × 80 frames its Dirichlet test
+/// fits 5 120 dimensions per permutation and ran 310 of 1500 episodes in
+/// 14 minutes here, hours for a row meant to run in minutes (the full
+/// `chapter3-vizdoom` keeps it).
 pub fn vizdoom_quick(name: &str, methods: &[&str]) -> ExperimentConfig {
-    let c = crate::methods::bada::presets::vizdoom(name, "vizdoom-basic-ns", 3, methods);
+    let methods: Vec<&str> = methods.iter().copied().filter(|m| *m != "odcp").collect();
+    let c = crate::methods::bada::presets::vizdoom(name, "vizdoom-basic-ns", 3, &methods);
     with_darl_window(c, VIZDOOM_WINDOW)
 }
 
@@ -476,6 +481,8 @@ mod tests {
             (q.env.as_str(), q.episodes, q.seeds),
             ("vizdoom-basic-ns", 1500, 3)
         );
+        assert!(!q.methods.iter().any(|m| m == "odcp"), "{:?}", q.methods);
+        assert!(q.methods.iter().any(|m| m == "darl-plus"));
         assert_eq!(crate::thesis::table3_row(q), None);
     }
 }

@@ -316,6 +316,16 @@ fn bad_input_is_one_line_and_exit_code_2() {
         &["episodes", "10..=1000000"],
     );
     check(
+        nsrl(&[
+            "run",
+            "--preset",
+            "chapter3-cartpole",
+            "--first-seed",
+            "18446744073709551615",
+        ]),
+        &["first_seed", "0..=281474976710656"],
+    );
+    check(
         nsrl(&["run", "--resume", d.join("nothing").to_str().unwrap()]),
         &["experiment.toml"],
     );
@@ -507,6 +517,40 @@ fn defect3_change_points_past_the_budget_are_never_silent() {
         report.contains("not reached and are not scored"),
         "{report}"
     );
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn first_seed_moves_a_presets_runs_to_other_seeds() {
+    // Held-out seeds on a preset: `--first-seed 20 --seeds 2` runs seeds
+    // 20 and 21, and the experiment file it records says so.
+    let d = tmp("first_seed");
+    let out = d.join("out");
+    let o = nsrl(&[
+        "run",
+        "--preset",
+        "chapter3-cartpole",
+        "--methods",
+        "ppo",
+        "--episodes",
+        "10",
+        "--seeds",
+        "2",
+        "--first-seed",
+        "20",
+        "--jobs",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for s in [20, 21] {
+        let run = out.join(format!("cartpole-ns__ppo__{s}"));
+        assert!(run.join("episodes.csv").exists(), "{}", run.display());
+    }
+    assert!(!out.join("cartpole-ns__ppo__0").exists());
+    let t = std::fs::read_to_string(out.join("experiment.toml")).unwrap();
+    assert!(t.contains("first_seed = 20"), "{t}");
     std::fs::remove_dir_all(&d).ok();
 }
 

@@ -112,6 +112,23 @@
 //! [`DynamicsResidual::last_onset`] gives a declared change's first
 //! anomalous episode. Detection itself is unchanged.
 //!
+//! # Resets
+//!
+//! With `reset_test` (off by default; darl-plus turns it on for frames) an
+//! episode is also anomalous when the states it starts from are: a
+//! t-test per state dimension of their mean against the reference
+//! episodes' (the module doc of `resets` gives the statistic), p < α /
+//! `bonferroni_n` under either rule, with no minimum effect or empirical
+//! null, and it declares a change at once, without `confirm`: those guard
+//! against a learning policy's drift, and no policy moves the reset
+//! distribution, so a shift of it is the environment's. A reset is an episode's first state and any state
+//! that does not continue the transition before it, so a group of
+//! episodes fed as one brings one reset per episode. Recognising a past
+//! world tests its resets too. Where the environment's change leaves the
+//! resets alone (CartPole's physics) the test adds nothing; where it
+//! changes the look of the first frame (ViZDoom's textures and light) it
+//! is the strongest evidence there is.
+//!
 //! # Actions
 //!
 //! Transitions carry raw actions; `action_encoding` turns them into model
@@ -189,6 +206,7 @@
 //! ```
 
 mod model;
+mod resets;
 mod rule;
 mod worlds;
 
@@ -312,6 +330,8 @@ pub struct DynamicsResidualConfig {
     /// With `remember_worlds`: episodes after a change's onset in which a
     /// return is looked for, 1..=100000.
     pub match_window: u64,
+    /// Also test the states episodes start from (module doc, "Resets").
+    pub reset_test: bool,
 }
 
 impl Default for DynamicsResidualConfig {
@@ -338,6 +358,7 @@ impl Default for DynamicsResidualConfig {
             var_floor: 1e-10,
             remember_worlds: 0,
             match_window: 30,
+            reset_test: false,
         }
     }
 }

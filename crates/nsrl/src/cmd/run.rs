@@ -96,6 +96,10 @@ pub struct RunArgs {
     /// Number of seeds (overrides the experiment's).
     #[arg(long)]
     pub seeds: Option<usize>,
+    /// The first seed (overrides the experiment's `first_seed`): a preset's
+    /// runs on seeds nobody tuned on, e.g. `--first-seed 20`.
+    #[arg(long)]
+    pub first_seed: Option<u64>,
     /// Episodes per run (overrides the experiment's budget).
     #[arg(long)]
     pub episodes: Option<u64>,
@@ -211,7 +215,8 @@ fn jobs(a: Option<usize>) -> anyhow::Result<usize> {
     }
 }
 
-/// Applies `--seeds`, `--episodes`, `--methods` to an experiment.
+/// Applies `--seeds`, `--first-seed`, `--episodes`, `--methods` to an
+/// experiment.
 fn apply(
     reg: &Registry,
     cfg: &mut ExperimentConfig,
@@ -220,6 +225,9 @@ fn apply(
 ) -> anyhow::Result<()> {
     if let Some(s) = a.seeds {
         cfg.seeds = s;
+    }
+    if let Some(f) = a.first_seed {
+        cfg.first_seed = f;
     }
     if let Some(e) = a.episodes {
         cfg.episodes = e;
@@ -318,8 +326,12 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         })?;
         let mut cfg =
             ExperimentConfig::from_toml(&text).with_context(|| format!("{}", p.display()))?;
-        if a.seeds.is_some() || a.episodes.is_some() || a.methods.is_some() {
-            bail!("--resume runs the experiment as it was started; drop --seeds, --episodes and --methods");
+        if a.seeds.is_some()
+            || a.first_seed.is_some()
+            || a.episodes.is_some()
+            || a.methods.is_some()
+        {
+            bail!("--resume runs the experiment as it was started; drop --seeds, --first-seed, --episodes and --methods");
         }
         apply(&reg, &mut cfg, &a, false)?;
         if a.backend == BackendArg::Slurm {

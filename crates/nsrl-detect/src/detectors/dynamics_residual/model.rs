@@ -53,6 +53,12 @@ pub trait DynamicsModel: Send + std::fmt::Debug {
     /// An empty model of the same kind and shape (a new world's reference,
     /// while this one is kept as a past world's).
     fn fresh(&self) -> Box<dyn DynamicsModel>;
+    /// The p-value of `episode`'s reset states against the reference's
+    /// (`reset_test`, the module doc of `resets`); `None` for a model that
+    /// keeps no resets, or while the test is undefined.
+    fn reset_p(&self, _episode: &[Transition], _var_floor: f64) -> Option<f64> {
+        None
+    }
 }
 
 /// What the linear model predicts.

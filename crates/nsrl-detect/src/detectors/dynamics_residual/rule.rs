@@ -17,9 +17,13 @@ pub struct EpisodeTest {
     /// Whether the episode failed the test (a change is declared only after
     /// `confirm` such episodes in a row, outside the refractory period).
     pub anomalous: bool,
+    /// Whether the reset test failed (`reset_test`): such an episode
+    /// declares a change without waiting for `confirm`.
+    pub by_reset: bool,
     /// log₁₀ q.
     pub log_q: f64,
-    /// The F-test p-value min(1, p × `bonferroni_n`), under either rule.
+    /// The F-test p-value min(1, p × `bonferroni_n`), under either rule
+    /// (with `reset_test`, the smaller of it and the reset test's).
     pub p_value: f64,
     /// The empirical null: the reference episodes' largest
     /// leave-one-episode-out log₁₀ q; −∞ when `empirical_null` is off.
@@ -57,6 +61,18 @@ fn add(model: &mut dyn DynamicsModel, max: usize, episode: &[Transition]) {
         while model.episodes() > max {
             model.remove_oldest();
         }
+    }
+}
+
+/// `model`, wrapped to keep its reference's resets when `cfg.reset_test`.
+fn with_resets(
+    cfg: &DynamicsResidualConfig,
+    model: Box<dyn DynamicsModel>,
+) -> Box<dyn DynamicsModel> {
+    if cfg.reset_test {
+        Box::new(super::resets::WithResets::new(model))
+    } else {
+        model
     }
 }
 
@@ -113,11 +129,18 @@ pub(super) fn test(
     if f_null {
         anomalous = anomalous && log_q > null_max + c.null_margin;
     }
+    let reset_p = if c.reset_test {
+        model.reset_p(episode, c.var_floor).unwrap_or(1.0)
+    } else {
+        1.0
+    };
+    let by_reset = reset_p < c.alpha / c.bonferroni_n as f64;
     Some(EpisodeTest {
         index,
-        anomalous,
+        anomalous: anomalous || by_reset,
+        by_reset,
         log_q,
-        p_value: (sc.p * c.bonferroni_n as f64).min(1.0),
+        p_value: (sc.p.min(reset_p) * c.bonferroni_n as f64).min(1.0),
         null_max,
     })
 }
@@ -127,7 +150,7 @@ impl DynamicsResidual {
     /// first episode of rows).
     pub(super) fn new(cfg: DynamicsResidualConfig, model: Option<Box<dyn DynamicsModel>>) -> Self {
         Self {
-            model,
+            model: model.map(|m| with_resets(&cfg, m)),
             pending: Vec::new(),
             last_declared: None,
             next_index: 0,
@@ -194,7 +217,7 @@ impl DynamicsResidual {
                     self.cfg.action_encoding.name()
                 )));
             }
-            self.model = Some(self.cfg.linear_model((w - raw) / 2));
+            self.model = Some(with_resets(&self.cfg, self.cfg.linear_model((w - raw) / 2)));
         }
         let sd = self.model.as_ref().map_or(0, |m| m.output_dim());
         if w != 2 * sd + raw {
@@ -266,7 +289,7 @@ impl DynamicsResidual {
         match t {
             Some(t) if t.anomalous => {
                 self.pending.push((episode.into_owned(), t));
-                if self.pending.len() >= cfg.confirm {
+                if self.pending.len() >= cfg.confirm || t.by_reset {
                     let first = self.pending[0].1;
                     let r = i128::from(cfg.refractory_episodes);
                     let free = r == 0

@@ -29,6 +29,15 @@ use crate::run::folder::ReplayLog;
 /// `basic` episode has 5–25 transitions, too few for the per-episode
 /// F-test. Pooling episodes into groups and a smaller minimum effect
 /// detect both changes there.
+///
+/// A darker screen, though, makes the encoded frames *easier* to predict
+/// under the old world's model (their residuals shrink with them), so the
+/// residual rule cannot see it (ViZDoom seeds 10–12: the light change
+/// missed on two of three). The first frame of an episode is the
+/// environment's alone, so `reset_test` also compares the group's first
+/// frames with the reference's (chosen on the same dev seeds 0–2, logged
+/// runs replayed: the first group after each change p < 1e-80, the
+/// stationary groups' smallest p 0.008 against a level of 5e-5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ImageRule {
@@ -40,6 +49,9 @@ pub struct ImageRule {
     pub null_margin: f64,
     /// The minimum effect q. ≥ 1.
     pub min_q: f64,
+    /// Also test the encoded first frames of the group's episodes against
+    /// the reference's (`dynamics-residual`'s `reset_test`).
+    pub reset_test: bool,
 }
 
 impl Default for ImageRule {
@@ -49,6 +61,7 @@ impl Default for ImageRule {
             confirm: 2,
             null_margin: 0.0,
             min_q: 2.0,
+            reset_test: true,
         }
     }
 }
@@ -199,6 +212,7 @@ pub fn detector_for(o: &DarlPlusOptions, ctx: &RunContext<'_>) -> Result<Box<dyn
     img.null_margin = o.image.null_margin;
     img.confirm = o.image.confirm;
     img.detector.min_q = o.image.min_q;
+    img.detector.reset_test = o.image.reset_test;
     let inner = DarlPlusDetector::new(&img, &z, ctx.act_space, ctx.seed, log(o.encoder_features)?)?;
     Ok(Box::new(EncodedDetector {
         enc,

@@ -185,8 +185,8 @@ pub struct DarlPlusOptions {
     /// Features per frame of the fixed encoder on image observations.
     /// 1 … 256.
     pub encoder_features: usize,
-    /// The rule on image observations (replaces `confirm`, `null_margin`
-    /// and `detector.min_q` there).
+    /// The rule on image observations (replaces `confirm`, `null_margin`,
+    /// `detector.min_q` and `detector.reset_test` there).
     pub image: ImageRule,
     /// The transition table's other options (nsrl-detect's
     /// `transition-table`; the dimensions, `confirm`,
