@@ -12,22 +12,9 @@
 //! (with a line saying why) when they are not importable.
 
 mod common;
-use common::python_has;
-use std::path::PathBuf;
+use common::{detects_once_and_stays_quiet, python_has};
 
-use nsrl_methods::experiment;
-use nsrl_methods::registry::Registry;
-use nsrl_methods::run::progress::NoProgress;
 use nsrl_methods::ExperimentConfig;
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "nsrl-darl-plus-minigrid-{name}-{}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// The MiniGrid room with `chapter3-minigrid`'s PPO; `change` moves the
 /// gap (layout 0 → 1) at episode 400.
@@ -53,18 +40,5 @@ fn darl_plus_detects_the_moved_wall_and_stays_quiet_without_a_change() {
     if !python_has("gymnasium") || !python_has("minigrid") {
         return;
     }
-    let reg = Registry::builtin();
-    for (change, name) in [(true, "change"), (false, "stationary")] {
-        let out = tmp(name);
-        let s =
-            experiment::run_experiment(&reg, &experiment(change), &out, 1, &NoProgress).unwrap();
-        let det = &s.methods[0].detections[0];
-        if change {
-            assert_eq!(det.len(), 1, "{det:?}");
-            assert!((400..=425).contains(&det[0]), "{det:?}");
-        } else {
-            assert!(det.is_empty(), "{det:?}");
-        }
-        let _ = std::fs::remove_dir_all(&out);
-    }
+    detects_once_and_stays_quiet("darl-plus-minigrid", 400, experiment);
 }

@@ -15,23 +15,10 @@
 //! (with a line saying why) when they are not importable.
 
 mod common;
-use common::python_has;
-use std::path::PathBuf;
+use common::{detects_once_and_stays_quiet, python_has};
 
 use nsrl_envs::schedule::{Schedule, Stage};
-use nsrl_methods::experiment;
-use nsrl_methods::registry::Registry;
-use nsrl_methods::run::progress::NoProgress;
 use nsrl_methods::ExperimentConfig;
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "nsrl-darl-plus-vizdoom-{name}-{}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// `chapter3-vizdoom-quick`'s learner on `basic`; `change` dims the
 /// screen to light 0.5 at episode 300.
@@ -54,18 +41,5 @@ fn darl_plus_detects_a_dimmer_screen_and_stays_quiet_without_a_change() {
     if !python_has("gymnasium") || !python_has("vizdoom") {
         return;
     }
-    let reg = Registry::builtin();
-    for (change, name) in [(true, "change"), (false, "stationary")] {
-        let out = tmp(name);
-        let s =
-            experiment::run_experiment(&reg, &experiment(change), &out, 1, &NoProgress).unwrap();
-        let det = &s.methods[0].detections[0];
-        if change {
-            assert_eq!(det.len(), 1, "{det:?}");
-            assert!((300..=325).contains(&det[0]), "{det:?}");
-        } else {
-            assert!(det.is_empty(), "{det:?}");
-        }
-        let _ = std::fs::remove_dir_all(&out);
-    }
+    detects_once_and_stays_quiet("darl-plus-vizdoom", 300, experiment);
 }

@@ -19,3 +19,29 @@ pub fn python_has(module: &str) -> bool {
     }
     ok
 }
+
+/// Runs `make(true)` (one change at episode `at`) and `make(false)` (the
+/// same without it), one seed each, and asserts one detection in
+/// [at, at + 25] (Chapter 3's tolerance) and none without the change.
+#[allow(dead_code)] // Not every test binary that shares this file uses it.
+pub fn detects_once_and_stays_quiet(
+    name: &str,
+    at: u64,
+    make: fn(bool) -> nsrl_methods::ExperimentConfig,
+) {
+    use nsrl_methods::{experiment, registry::Registry, run::progress::NoProgress};
+    let reg = Registry::builtin();
+    for change in [true, false] {
+        let out = std::env::temp_dir().join(format!("nsrl-{name}-{change}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let s = experiment::run_experiment(&reg, &make(change), &out, 1, &NoProgress).unwrap();
+        let det = &s.methods[0].detections[0];
+        if change {
+            assert_eq!(det.len(), 1, "{det:?}");
+            assert!((at..=at + 25).contains(&det[0]), "{det:?}");
+        } else {
+            assert!(det.is_empty(), "{det:?}");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
