@@ -14,7 +14,7 @@ options with the command line's names, defaults, checks and messages
 
 Per-row detectors (``structure == "per-row"``) take one number, or one 1-D
 row, per :meth:`Detector.update`. Per-episode detectors (``mmd``,
-``behaviour-w1``, ``surprise-welch``, ``dynamics-residual``,
+``behaviour-w1``, ``surprise-welch``, ``dynamics-residual``, ``cell-residual``,
 ``transition-table``) take one
 episode's rows per update (a 2-D array, without the episode column).
 :meth:`Detector.run` reads a whole array exactly as ``nsrl detect --input``
@@ -258,6 +258,20 @@ class DynamicsResidual(_Transitions):
     ID = "dynamics-residual"
 
 
+class CellResidual(_Transitions):
+    """A detector of environment change for state vectors whose dynamics
+    switch with a discrete action and contact flags (``cell-residual``,
+    LunarLander's legs): a least-squares model per cell (the action and the
+    flag bits of s and s′, ``flag_dims``), and per group of ``group``
+    episodes each cell's log median absolute residual against the reference
+    groups' (a one-sided prediction t-test); a change when the same cell is
+    anomalous in ``confirm`` groups in a row. Fed like
+    :class:`DynamicsResidual`, the action as its index.
+    """
+
+    ID = "cell-residual"
+
+
 class TransitionTable(_Transitions):
     """The count-based detector of environment change for discrete
     observations (``transition-table``): the table of transitions
@@ -288,6 +302,7 @@ CLASSES: Dict[str, type] = {
         PageHinkley,
         ADWIN,
         DynamicsResidual,
+        CellResidual,
         TransitionTable,
     )
 }

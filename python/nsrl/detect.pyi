@@ -167,6 +167,27 @@ class DynamicsResidual(_ById):
     ) -> npt.NDArray[np.int64]:
         """Feeds many episodes' transitions; returns the alarms' episode labels."""
 
+class CellResidual(_ById):
+    """A detector of environment change for state vectors whose dynamics
+    switch with a discrete action and contact flags (``cell-residual``,
+    LunarLander's legs): a least-squares model per cell (the action and the
+    flag bits of s and s′, ``flag_dims``), and per group of ``group``
+    episodes each cell's log median absolute residual against the reference
+    groups' (a one-sided prediction t-test); a change when the same cell is
+    anomalous in ``confirm`` groups in a row. Fed like
+    :class:`DynamicsResidual`, the action as its index."""
+
+    ID: ClassVar[str]
+    def __new__(cls, seed: int = 0, *, confirm: int = 2, flag_dims: Any = [], group: int = 8, level: float = 1e-05, max_reference_groups: int = 64, min_cell_transitions: int = 500, min_group_transitions: int = 20, min_reference_groups: int = 5, ridge: float = 1e-09, state_dim: int = 0) -> "CellResidual": ...
+    def update_transitions(
+        self, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike, episode: Optional[int] = None
+    ) -> bool:
+        """Feeds one episode's transitions; returns whether a change is declared."""
+    def run_transitions(
+        self, episode: npt.ArrayLike, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike
+    ) -> npt.NDArray[np.int64]:
+        """Feeds many episodes' transitions; returns the alarms' episode labels."""
+
 class TransitionTable(_ById):
     """The count-based detector of environment change for discrete
     observations (``transition-table``): the table of transitions

@@ -42,6 +42,21 @@ def transitions(seed: int, n_ep: int = 14, per: int = 80, change: int = 8) -> np
     return np.array(rows)
 
 
+def cells(seed: int, n_ep: int = 56, per: int = 80, change: int = 32) -> np.ndarray:
+    """Rows `episode, s, a, s'` of s' = 0.5 s + (2a − 1) + noise, the action
+    an index (0, 1); the noise's scale quadruples from episode `change`."""
+    r = np.random.default_rng(seed)
+    rows = []
+    for e in range(n_ep):
+        s = 0.1
+        for _ in range(per):
+            a = float(r.random() < 0.5)
+            s2 = 0.5 * s + (2 * a - 1) + (0.04 if e >= change else 0.01) * r.normal()
+            rows.append([e, s, a, s2])
+            s = s2
+    return np.array(rows)
+
+
 def ring(seed: int, n_ep: int = 30, per: int = 40, change: int = 20) -> np.ndarray:
     """Rows `episode, s, a, s'` on a ring of 7 cells: action 1 steps one cell
     on (two from episode `change`), action 0 stays; random actions."""
@@ -73,4 +88,5 @@ def cases() -> List[Tuple[str, Dict[str, Any], np.ndarray, int]]:
         ("adwin", {}, scalar(12), 300),
         ("dynamics-residual", {"state_dim": 1, "action_dim": 1}, transitions(13), 8),
         ("transition-table", {"confirm": 2}, ring(14), 20),
+        ("cell-residual", {"group": 4}, cells(15), 32),
     ]

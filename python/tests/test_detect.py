@@ -18,7 +18,7 @@ CASES = cases()
 def test_every_detector_of_the_cli_has_a_class(cli):
     out = subprocess.run([cli.exe, "detect", "--list"], capture_output=True, text=True, check=True).stdout
     cli_ids = [line.strip() for line in out.splitlines() if line and not line.startswith(" ")]
-    assert len(cli_ids) == 14
+    assert len(cli_ids) == 15
     assert [d["id"] for d in D.list_detectors()] == cli_ids
     assert sorted(D.CLASSES) == sorted(cli_ids)
     assert sorted(c[0] for c in CASES) == sorted(cli_ids)

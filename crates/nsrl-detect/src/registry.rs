@@ -13,9 +13,9 @@
 use crate::decision::{Detector, Structure};
 use crate::detectors::{
     adwin::AdwinConfig, behaviour_w1::BehaviourW1Config, bocpd::BocpdConfig,
-    crl_unsup::CrlUnsupConfig, cusum::CusumConfig, dynamics_residual::DynamicsResidualConfig,
-    mmd::EpisodicMmdConfig, odcp::OdcpConfig, page_hinkley::PageHinkleyConfig,
-    perm_kl::PermKlConfig, policy_distance::PolicyDistanceConfig,
+    cell_residual::CellResidualConfig, crl_unsup::CrlUnsupConfig, cusum::CusumConfig,
+    dynamics_residual::DynamicsResidualConfig, mmd::EpisodicMmdConfig, odcp::OdcpConfig,
+    page_hinkley::PageHinkleyConfig, perm_kl::PermKlConfig, policy_distance::PolicyDistanceConfig,
     surprise_welch::SurpriseWelchConfig, transition_table::TransitionTableConfig, wmmd::WmmdConfig,
 };
 use crate::error::{DetectError, Result};
@@ -23,7 +23,7 @@ use serde::Serialize;
 use serde_json::{Map, Value};
 
 /// Every detector's command-line id.
-pub const IDS: [&str; 14] = [
+pub const IDS: [&str; 15] = [
     "policy-distance",
     "mmd",
     "behaviour-w1",
@@ -37,6 +37,7 @@ pub const IDS: [&str; 14] = [
     "page-hinkley",
     "adwin",
     "dynamics-residual",
+    "cell-residual",
     "transition-table",
 ];
 
@@ -147,6 +148,12 @@ pub fn list_detectors() -> Vec<DetectorInfo> {
             "episode, s..., a..., s'... (a: action_dim values, or the action index with action_encoding sign / one-hot)",
             PerEpisode,
         ),
+        info::<CellResidualConfig>(
+            "cell-residual",
+            "A least-squares model per cell (action x flag bits of s and s'); per group of episodes each cell's log median |residual| vs the reference groups' (prediction t-test); the same cell in confirm groups in a row: darl-plus's rule on LunarLander-like states",
+            "episode, s..., a, s'... (a: a discrete action's index)",
+            PerEpisode,
+        ),
         info::<TransitionTableConfig>(
             "transition-table",
             "Discrete observations: per episode, known (s, a) pairs leading to successors never seen since the last alarm (and first states never seen), Poisson-binomial test; darl-plus's rule on symbolic grids",
@@ -188,8 +195,8 @@ pub const MAX_OPTIONS: usize = 1_000;
 
 /// Parses `k=v` pairs into an options map; each argument may hold several
 /// comma-separated pairs (`state_dim=4,action_dim=1`, see [`split_pairs`]).
-/// Values: `true`/`false`, `null`, integers, decimals, otherwise strings
-/// (e.g. `rule=f-test`). A key given twice keeps its last value.
+/// Values: `true`/`false`, `null`, integers, decimals, lists in brackets
+/// (`flag_dims=[6,7]`), otherwise strings (e.g. `rule=f-test`). A key given twice keeps its last value.
 pub fn parse_options(pairs: &[String]) -> Result<Map<String, Value>> {
     let mut m = Map::new();
     let split: Vec<&str> = pairs.iter().flat_map(|p| split_pairs(p)).collect();
@@ -225,6 +232,15 @@ pub fn parse_options(pairs: &[String]) -> Result<Map<String, Value>> {
                 .ok_or_else(|| {
                     DetectError::Input(format!("option `{k}`: {v} is not a finite number"))
                 })?
+        } else if v.starts_with('[') && v.ends_with(']') {
+            match serde_json::from_str::<Value>(v) {
+                Ok(list @ Value::Array(_)) => list,
+                _ => {
+                    return Err(DetectError::Input(format!(
+                        "option `{k}`: {v} is not a list (allowed: numbers in brackets, e.g. [6,7])"
+                    )))
+                }
+            }
         } else {
             Value::String(v.to_string())
         };
@@ -358,6 +374,11 @@ pub fn build_detector(
         ),
         "dynamics-residual" => Box::new(
             config::<DynamicsResidualConfig>(id, options)?
+                .build(seed)
+                .map_err(wrap)?,
+        ),
+        "cell-residual" => Box::new(
+            config::<CellResidualConfig>(id, options)?
                 .build(seed)
                 .map_err(wrap)?,
         ),

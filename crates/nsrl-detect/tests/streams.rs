@@ -384,6 +384,17 @@ fn reset_restores_the_initial_state_and_runs_repeat_bit_for_bit() {
             "surprise-welch" => (vec![], episode_stream("mean", 1, 32, 3)),
             "dynamics-residual" => (vec!["state_dim=2".into()], dynamics_stream("mean", 4)),
             "transition-table" => (vec!["confirm=2".into()], ring_stream(4)),
+            // The action as an index (0, 1); the noise quadruples at episode 30.
+            "cell-residual" => (
+                vec!["group=4".into()],
+                dynamics_stream("variance", 4)
+                    .into_iter()
+                    .map(|mut r| {
+                        r[3] = f64::from(r[3] > 0.0);
+                        r
+                    })
+                    .collect(),
+            ),
             "odcp" => (vec![], row_stream("mean", 2, 2)[200..400].to_vec()),
             "bocpd" | "wmmd" | "perm-kl" => (vec![], row_stream("mean", 2, 2)),
             // CRL-Unsup reacts to reward drops only.

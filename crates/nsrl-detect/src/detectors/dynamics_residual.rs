@@ -210,6 +210,7 @@ mod resets;
 mod rule;
 mod worlds;
 
+pub(crate) use model::chol_solve;
 pub use model::{DynamicsModel, Features, LinearModel, Target, Transition};
 pub use rule::{DynamicsResidual, EpisodeTest};
 

@@ -19,6 +19,7 @@
 //! | `page-hinkley` | [`page_hinkley::PageHinkley`] | a scalar / one column |
 //! | `adwin` | [`adwin::Adwin`] | a scalar / one column |
 //! | `dynamics-residual` | [`dynamics_residual::DynamicsResidual`] | one episode's transitions / `episode, s…, a…, s′…` |
+//! | `cell-residual` | [`cell_residual::CellResidual`] | one episode's transitions (a discrete action) / `episode, s…, a, s′…` |
 //! | `transition-table` | [`transition_table::TransitionTable`] | one episode's transitions (discrete observations) / `episode, s…, a…, s′…` |
 
 /// Adds the river-style inherent `drift_detected()` and `last_decision()`
@@ -114,6 +115,7 @@ macro_rules! per_episode_detector {
 pub mod adwin;
 pub mod behaviour_w1;
 pub mod bocpd;
+pub mod cell_residual;
 pub mod crl_unsup;
 pub mod cusum;
 pub mod dynamics_residual;

@@ -121,7 +121,7 @@ impl Suff {
 
 /// Solves (A + λ I) B = C for symmetric positive definite A (p × p) and
 /// C (p × d) by Cholesky; `None` if not positive definite.
-fn chol_solve(a: &[f64], c: &[f64], p: usize, d: usize, ridge: f64) -> Option<Vec<f64>> {
+pub(crate) fn chol_solve(a: &[f64], c: &[f64], p: usize, d: usize, ridge: f64) -> Option<Vec<f64>> {
     let tr: f64 = (0..p).map(|i| a[i * p + i]).sum::<f64>() / p as f64;
     let lam = ridge * tr.max(1e-300);
     let mut l = vec![0.0; p * p];

@@ -170,8 +170,8 @@ pub(super) fn check_model(
 }
 
 /// The detector of a darl-plus (or bada-plus, fda-plus) run: by
-/// `o.model` and the observation space, the linear residual model, the
-/// transition table, or [`EncodedDetector`] on images; with
+/// `o.model` and the spaces, the linear residual model, the cell model,
+/// the transition table, or [`EncodedDetector`] on images; with
 /// `o.log_transitions` the transitions fed (encoded frames on images) are
 /// written to the run's `transitions.csv`.
 pub fn detector_for(o: &DarlPlusOptions, ctx: &RunContext<'_>) -> Result<Box<dyn ChangeDetector>> {
@@ -185,7 +185,7 @@ pub fn detector_for(o: &DarlPlusOptions, ctx: &RunContext<'_>) -> Result<Box<dyn
             &header,
         )?))
     };
-    if o.model.resolve(ctx.obs_space) != ObsModel::Image {
+    if o.model.resolve(ctx.obs_space, ctx.act_space) != ObsModel::Image {
         return Ok(Box::new(DarlPlusDetector::new(
             o,
             ctx.obs_space,

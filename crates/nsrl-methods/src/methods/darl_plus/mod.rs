@@ -46,14 +46,17 @@
 //! on none by more than 3 % (issue 18's closing note has the numbers).
 
 mod encoded;
+mod model;
 mod reuse;
 #[cfg(test)]
 mod study;
 
 pub use encoded::{detector_for, EncodedDetector, ImageRule};
+pub use model::{discrete_observations, flag_components, ObsModel, IMAGE_MIN_PIXELS};
 pub use reuse::ReuseAdapter;
 
 use nsrl_agents::learner::Learner;
+use nsrl_detect::detectors::cell_residual::{CellResidual, CellResidualConfig};
 use nsrl_detect::detectors::dynamics_residual::{
     ActionEncoding, DynamicsResidual, DynamicsResidualConfig, EpisodeTest, ResidualRule, Transition,
 };
@@ -84,58 +87,6 @@ pub enum AdapterKind {
     /// DARL's direction constraints (Eq. 3.11, Eq. 3.12 with
     /// `norm_constraint`) from the stored policies ([`DarlAdapter`]).
     Constraints,
-}
-
-/// The one-step model darl-plus tests transitions against (`model`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum ObsModel {
-    /// Chosen by the observation space ([`ObsModel::resolve`]).
-    #[default]
-    Auto,
-    /// The linear residual model (`dynamics-residual`): state vectors.
-    Linear,
-    /// The transition table (`transition-table`): discrete observations.
-    Table,
-    /// The linear residual model on a fixed conv encoder's features,
-    /// episodes pooled ([`EncodedDetector`]): images.
-    Image,
-}
-
-/// A box of shape h × w × c with at least this many pixels (h·w) is an
-/// image, not a grid of symbols (32 × 32: CIFAR's size; MiniGrid's view has
-/// 49, ViZDoom's frames 5 120).
-pub const IMAGE_MIN_PIXELS: usize = 32 * 32;
-
-/// Whether `obs` holds discrete observations: a `Discrete` or
-/// `MultiDiscrete` space, or a box of shape h × w × c with h·w <
-/// [`IMAGE_MIN_PIXELS`] whose bounds are finite integers.
-pub fn discrete_observations(obs: &Space) -> bool {
-    match obs {
-        Space::Discrete { .. } | Space::MultiDiscrete { .. } => true,
-        Space::Box { low, high, shape } => {
-            shape.len() == 3
-                && shape[0] * shape[1] < IMAGE_MIN_PIXELS
-                && low
-                    .iter()
-                    .chain(high)
-                    .all(|v| v.is_finite() && v.fract() == 0.0)
-        }
-    }
-}
-
-impl ObsModel {
-    /// The model for `obs`: `auto` is `table` on
-    /// [`discrete_observations`], `image` on other boxes of shape
-    /// h × w × c, `linear` otherwise.
-    pub fn resolve(self, obs: &Space) -> ObsModel {
-        match (self, obs) {
-            (ObsModel::Auto, _) if discrete_observations(obs) => ObsModel::Table,
-            (ObsModel::Auto, Space::Box { shape, .. }) if shape.len() == 3 => ObsModel::Image,
-            (ObsModel::Auto, _) => ObsModel::Linear,
-            (m, _) => m,
-        }
-    }
 }
 
 /// The largest state vector the linear residual model takes (CartPole 4,
@@ -193,6 +144,10 @@ pub struct DarlPlusOptions {
     /// `refractory_episodes`, `remember_worlds` and `match_window` come
     /// from darl-plus).
     pub table: TransitionTableConfig,
+    /// The cell model's options (nsrl-detect's `cell-residual`, its own
+    /// `group`, `confirm` and `level`; `state_dim` comes from the space, and
+    /// `flag_dims`, when empty, too: [`flag_components`]).
+    pub cells: CellResidualConfig,
 }
 
 impl Default for DarlPlusOptions {
@@ -216,6 +171,7 @@ impl Default for DarlPlusOptions {
                 min_episodes: 20,
                 ..TransitionTableConfig::default()
             },
+            cells: CellResidualConfig::default(),
         }
     }
 }
@@ -248,6 +204,20 @@ impl DarlPlusOptions {
         match self.adapter {
             AdapterKind::Reuse => self.max_memories,
             AdapterKind::Constraints => 0,
+        }
+    }
+
+    /// The cell model's full config for the given observation space.
+    pub fn cells_config(&self, obs: &Space) -> CellResidualConfig {
+        let flags = if self.cells.flag_dims.is_empty() {
+            flag_components(obs)
+        } else {
+            self.cells.flag_dims.clone()
+        };
+        CellResidualConfig {
+            state_dim: obs.flat_dim(),
+            flag_dims: flags,
+            ..self.cells.clone()
         }
     }
 
@@ -323,6 +293,12 @@ impl MethodOptions for DarlPlusOptions {
         owned_by_darl_plus(key, "table", &owned)?;
         t.check()
             .map_err(|e| ExperimentError::Invalid(format!("method.{key}.table: {e}")))?;
+        let d = CellResidualConfig::default();
+        let c = &self.cells;
+        let owned = [("state_dim", c.state_dim != d.state_dim)];
+        owned_by_darl_plus(key, "cells", &owned)?;
+        c.check()
+            .map_err(|e| ExperimentError::Invalid(format!("method.{key}.cells: {e}")))?;
         self.image.check(key)?;
         int_in(
             &format!("method.{key}.encoder_features"),
@@ -337,6 +313,7 @@ impl MethodOptions for DarlPlusOptions {
 enum Inner {
     Residual(DynamicsResidual),
     Table(TransitionTable),
+    Cells(CellResidual),
 }
 
 impl Inner {
@@ -348,24 +325,29 @@ impl Inner {
         match self {
             Inner::Residual(d) => d.update_episode(index, tr),
             Inner::Table(d) => d.update_episode(i64::try_from(index).unwrap_or(i64::MAX), tr),
+            Inner::Cells(d) => d.update_episode(i64::try_from(index).unwrap_or(i64::MAX), tr),
         }
     }
     fn recognised(&self) -> Option<usize> {
         match self {
             Inner::Residual(d) => d.recognised(),
             Inner::Table(d) => d.recognised(),
+            // The cell model keeps no past worlds.
+            Inner::Cells(_) => None,
         }
     }
     fn last_onset(&self) -> Option<i64> {
         match self {
             Inner::Residual(d) => d.last_onset(),
             Inner::Table(d) => d.last_onset(),
+            Inner::Cells(d) => d.last_onset(),
         }
     }
     fn world(&self) -> usize {
         match self {
             Inner::Residual(d) => d.world(),
             Inner::Table(d) => d.world(),
+            Inner::Cells(d) => d.world(),
         }
     }
 }
@@ -391,8 +373,9 @@ impl DarlPlusDetector {
         seed: u64,
         log: Option<ReplayLog>,
     ) -> Result<Self> {
-        let det = match o.model.resolve(obs) {
+        let det = match o.model.resolve(obs, act) {
             ObsModel::Table => Inner::Table(o.table_config(obs, act).build(seed).map_err(det_err)?),
+            ObsModel::Cells => Inner::Cells(o.cells_config(obs).build(seed).map_err(det_err)?),
             _ => {
                 let d = obs.flat_dim();
                 if d > MAX_STATE_DIM {
@@ -412,11 +395,13 @@ impl DarlPlusDetector {
         })
     }
 
-    /// Records every episode's test (studies; the residual model's).
+    /// Records every episode's test (studies; the residual model's, a no-op
+    /// for the others).
     pub fn set_trace(&mut self, on: bool) {
         match &mut self.det {
             Inner::Residual(d) => d.set_trace(on),
             Inner::Table(d) => d.set_trace(on),
+            Inner::Cells(_) => {}
         }
     }
 
@@ -424,7 +409,7 @@ impl DarlPlusDetector {
     pub fn trace(&self) -> Option<&[EpisodeTest]> {
         match &self.det {
             Inner::Residual(d) => d.trace(),
-            Inner::Table(_) => None,
+            Inner::Table(_) | Inner::Cells(_) => None,
         }
     }
 }
@@ -657,11 +642,39 @@ mod tests {
         let auto = ObsModel::Auto;
         // MiniGrid's view: 7 x 7 x 3 bytes of symbols.
         let grid = Space::box_uniform(0.0, 255.0, vec![7, 7, 3]);
-        assert_eq!(auto.resolve(&grid), ObsModel::Table);
-        assert_eq!(auto.resolve(&Space::discrete(16)), ObsModel::Table);
+        let two = Space::discrete(2);
+        assert_eq!(auto.resolve(&grid, &two), ObsModel::Table);
+        assert_eq!(auto.resolve(&Space::discrete(16), &two), ObsModel::Table);
         // CartPole's state; a ViZDoom frame (64 x 80: an image, not a grid).
         let state = Space::box_uniform(-1.0, 1.0, vec![4]);
-        assert_eq!(auto.resolve(&state), ObsModel::Linear);
+        assert_eq!(auto.resolve(&state, &two), ObsModel::Linear);
+        // LunarLander's state: six bounded reals and two leg contacts in
+        // [0, 1] (Gymnasium's bounds), four discrete actions: cells.
+        let mut low = vec![-2.5, -2.5, -10.0, -10.0, -6.2831855, -10.0, -0.0, -0.0];
+        let mut high = vec![2.5, 2.5, 10.0, 10.0, 6.2831855, 10.0, 1.0, 1.0];
+        let lander = Space::Box {
+            low: low.clone(),
+            high: high.clone(),
+            shape: vec![8],
+        };
+        assert_eq!(flag_components(&lander), vec![6, 7]);
+        assert_eq!(auto.resolve(&lander, &Space::discrete(4)), ObsModel::Cells);
+        let c = DarlPlusOptions::default().cells_config(&lander);
+        assert_eq!((c.state_dim, c.flag_dims, c.confirm), (8, vec![6, 7], 2));
+        // Continuous actions: no cells.
+        let thrust = Space::box_uniform(-1.0, 1.0, vec![2]);
+        assert_eq!(auto.resolve(&lander, &thrust), ObsModel::Linear);
+        // Five components in [0, 1] are fractions, not flags.
+        low.truncate(3);
+        high.truncate(3);
+        low.extend([0.0; 5]);
+        high.extend([1.0; 5]);
+        let fractions = Space::Box {
+            low,
+            high,
+            shape: vec![8],
+        };
+        assert!(flag_components(&fractions).is_empty());
         assert!(!discrete_observations(&Space::box_uniform(
             0.0,
             255.0,
@@ -673,7 +686,7 @@ mod tests {
             0.5,
             vec![7, 7, 3]
         )));
-        assert_eq!(ObsModel::Linear.resolve(&grid), ObsModel::Linear);
+        assert_eq!(ObsModel::Linear.resolve(&grid, &two), ObsModel::Linear);
         let o = DarlPlusOptions::default();
         let t = o.table_config(&grid, &Space::discrete(3));
         assert_eq!(
