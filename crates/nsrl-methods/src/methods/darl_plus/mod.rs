@@ -20,7 +20,11 @@
 //!
 //! The model class follows the observation space (`model = "auto"`, the
 //! default; [`ObsModel`]): on state vectors the linear residual model
-//! above; on discrete observations (a `Discrete` or `MultiDiscrete` space,
+//! above; on state vectors with contact flags (components bounded in
+//! [0, 1], [`flag_components`]) and a discrete action nsrl-detect's
+//! `cell-residual`, a model per action and flag cell tested a group of
+//! episodes at a time (LunarLander's wind acts only in the air, where one
+//! model over every regime lost it); on discrete observations (a `Discrete` or `MultiDiscrete` space,
 //! or a small grid of integer symbols such as MiniGrid's 7 × 7 × 3 view: a
 //! box of shape h × w × c with h·w < [`IMAGE_MIN_PIXELS`] and integer
 //! bounds) nsrl-detect's `transition-table`, the count-based model of
@@ -375,7 +379,15 @@ impl DarlPlusDetector {
     ) -> Result<Self> {
         let det = match o.model.resolve(obs, act) {
             ObsModel::Table => Inner::Table(o.table_config(obs, act).build(seed).map_err(det_err)?),
-            ObsModel::Cells => Inner::Cells(o.cells_config(obs).build(seed).map_err(det_err)?),
+            ObsModel::Cells => {
+                if !matches!(act, Space::Discrete { .. }) {
+                    return Err(ExperimentError::Invalid(format!(
+                        "darl-plus's model = \"cells\" needs a discrete action (its cells are the action's values), this environment's actions are {}; allowed: model = \"auto\" or \"linear\"",
+                        act.describe()
+                    )));
+                }
+                Inner::Cells(o.cells_config(obs).build(seed).map_err(det_err)?)
+            }
             _ => {
                 let d = obs.flat_dim();
                 if d > MAX_STATE_DIM {
@@ -636,6 +648,22 @@ impl GradientMethodDef for DarlPlus {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cell_model_needs_a_discrete_action() {
+        let o = DarlPlusOptions {
+            model: ObsModel::Cells,
+            ..DarlPlusOptions::default()
+        };
+        let obs = Space::box_uniform(0.0, 1.0, vec![3]);
+        let thrust = Space::box_uniform(-1.0, 1.0, vec![2]);
+        let e = DarlPlusDetector::new(&o, &obs, &thrust, 0, None)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("needs a discrete action"), "{e}");
+        assert!(DarlPlusDetector::new(&o, &obs, &Space::discrete(4), 0, None).is_ok());
+    }
 
     #[test]
     fn the_model_follows_the_observation_space() {
