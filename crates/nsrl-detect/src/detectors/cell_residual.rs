@@ -318,9 +318,16 @@ struct Group {
     cells: BTreeMap<u32, CellData>,
 }
 
+/// The smallest spread of the reference groups' L taken: a residual scale
+/// that moves by 1 % is no evidence of a new world, and a cell whose
+/// residuals sit at rounding level (a deterministic regime, identical L in
+/// every group) would otherwise make any rounding difference an infinite t.
+pub const MIN_SPREAD: f64 = 0.01;
+
 /// One group's test of one cell and component: the prediction t and its
-/// one-sided p-value against `reference` (the reference groups' L).
-/// `None` with fewer than two reference values.
+/// one-sided p-value against `reference` (the reference groups' L), the
+/// spread at least [`MIN_SPREAD`]. `None` with fewer than two reference
+/// values.
 pub fn prediction_test(reference: &[f64], value: f64) -> Option<(f64, f64)> {
     let m = reference.len();
     if m < 2 {
@@ -333,7 +340,7 @@ pub fn prediction_test(reference: &[f64], value: f64) -> Option<(f64, f64)> {
         .map(|v| (v - mean) * (v - mean))
         .sum::<f64>()
         / (mf - 1.0);
-    let t = (value - mean) / (var.sqrt() * (1.0 + 1.0 / mf).sqrt() + 1e-12);
+    let t = (value - mean) / (var.sqrt().max(MIN_SPREAD) * (1.0 + 1.0 / mf).sqrt());
     let dist = StudentsT::new(0.0, 1.0, mf - 1.0).ok()?;
     Some((t, dist.sf(t)))
 }

@@ -8,9 +8,17 @@ fn prediction_test_matches_scipy() {
     // SciPy: m = 5, t = (1 − mean) / (sd·√(1 + 1/5)) = 5.773502691896257,
     // stats.t.sf(t, 4) = 0.0022342877780266424.
     let (t, p) = prediction_test(&[0.0, 0.1, -0.1, 0.2, -0.2], 1.0).unwrap();
-    assert!((t - 5.773502691896257).abs() < 1e-9, "{t}");
-    assert!((p - 0.0022342877780266424).abs() < 1e-11, "{p}");
+    assert!((t - 5.773502691896257).abs() < 1e-12, "{t}");
+    assert!((p - 0.0022342877780266424).abs() < 1e-12, "{p}");
     assert!(prediction_test(&[1.0], 2.0).is_none());
+    // Identical reference values (residuals at rounding level): a rise of
+    // 1e-6 in log scale is t = 1e-6 / (0.01·√1.2), no evidence; a rise of 1
+    // (the scale × e) is t = 1 / (0.01·√1.2) = 91.3.
+    let flat = [-27.6; 5];
+    let (t, p) = prediction_test(&flat, -27.6 + 1e-6).unwrap();
+    assert!(t < 1e-3 && p > 0.49, "{t} {p}");
+    let (t, _) = prediction_test(&flat, -26.6).unwrap();
+    assert!((t - 1.0 / (0.01 * 1.2f64.sqrt())).abs() < 1e-6, "{t}");
 }
 
 /// A lander in one dimension: height h, velocity v, a contact flag c
