@@ -20,8 +20,8 @@
 //! of a learning agent are not independent draws: the policy drifts, the
 //! visited states move, and rare events (a leg bouncing, a crash) bring
 //! heavy tails, so any test that counts transitions as independent fires on
-//! the policy's drift (a rank test and a variance F-test each did, on every
-//! LunarLander dev run). The unit of evidence is therefore a **group** of
+//! the policy's drift (a rank test of |r| and a log-variance test each
+//! flagged most groups of the LunarLander dev run they were tried on). The unit of evidence is therefore a **group** of
 //! `group` consecutive episodes. For each cell with at least
 //! `min_group_transitions` transitions in a group and each state component
 //! k, the group's statistic is L_k = ln(median |r_k| + 10⁻¹²), r the
@@ -32,7 +32,7 @@
 //! groups' own L_k (the same fit, at least `min_reference_groups` of them)
 //! by the one-sided prediction t-test
 //!
-//! t = (L_k − mean) / (sd · √(1 + 1/m)),   p = P(T_{m−1} ≥ t),
+//! t = (L_k − mean) / (max(sd, [`MIN_SPREAD`]) · √(1 + 1/m)),   p = P(T_{m−1} ≥ t),
 //!
 //! m the number of reference groups with the cell; so the between-group
 //! spread the drift and the tails cause is the null. The cell is anomalous
