@@ -590,14 +590,7 @@ impl CellResidual {
                 2 * sd + 1
             )));
         }
-        let ep: Vec<Transition> = rows
-            .iter()
-            .map(|r| Transition {
-                s: r[..sd].to_vec(),
-                a: vec![r[sd]],
-                s_next: r[sd + 1..].to_vec(),
-            })
-            .collect();
+        let ep = Transition::split_rows(rows, sd, 1);
         self.update_episode(index, &ep)
     }
 }

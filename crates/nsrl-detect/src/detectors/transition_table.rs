@@ -570,14 +570,7 @@ impl TransitionTable {
             )));
         }
         self.cfg.state_dim = sd;
-        let ep: Vec<Transition> = rows
-            .iter()
-            .map(|r| Transition {
-                s: r[..sd].to_vec(),
-                a: r[sd..sd + ad].to_vec(),
-                s_next: r[sd + ad..].to_vec(),
-            })
-            .collect();
+        let ep = Transition::split_rows(rows, sd, ad);
         self.update_episode(index, &ep)
     }
 

@@ -20,6 +20,20 @@ pub struct Transition {
     pub s_next: Vec<f64>,
 }
 
+impl Transition {
+    /// The transitions of rows `s…, a…, s′…` (`sd` state values, `ad`
+    /// action values; every row 2·`sd` + `ad` long, as the caller checked).
+    pub fn split_rows(rows: &[Vec<f64>], sd: usize, ad: usize) -> Vec<Transition> {
+        rows.iter()
+            .map(|r| Transition {
+                s: r[..sd].to_vec(),
+                a: r[sd..sd + ad].to_vec(),
+                s_next: r[sd + ad..].to_vec(),
+            })
+            .collect()
+    }
+}
+
 /// A one-step dynamics model fitted on a reference set of episodes.
 pub trait DynamicsModel: Send + std::fmt::Debug {
     /// Output dimensions (residual components) = the state dimension.

@@ -226,14 +226,7 @@ impl DynamicsResidual {
                 2 * sd + raw
             )));
         }
-        let ep: Vec<Transition> = rows
-            .iter()
-            .map(|r| Transition {
-                s: r[..sd].to_vec(),
-                a: r[sd..sd + raw].to_vec(),
-                s_next: r[sd + raw..].to_vec(),
-            })
-            .collect();
+        let ep = Transition::split_rows(rows, sd, raw);
         self.feed(index, &ep)
     }
 
