@@ -263,9 +263,10 @@ class CellResidual(_Transitions):
     switch with a discrete action and contact flags (``cell-residual``,
     LunarLander's legs): a least-squares model per cell (the action and the
     flag bits of s and s′, ``flag_dims``), and per group of ``group``
-    episodes each cell's log median absolute residual against the reference
-    groups' (a one-sided prediction t-test); a change when the same cell is
-    anomalous in ``confirm`` groups in a row. Fed like
+    episodes each cell's log upper-quartile absolute residual (``quantile``)
+    against the reference groups' (a one-sided prediction t-test), each flag
+    pattern's cells also pooled over the actions (``pool``); a change when
+    the same cell or pool is anomalous in ``confirm`` groups in a row. Fed like
     :class:`DynamicsResidual`, the action as its index.
     """
 

@@ -172,13 +172,14 @@ class CellResidual(_ById):
     switch with a discrete action and contact flags (``cell-residual``,
     LunarLander's legs): a least-squares model per cell (the action and the
     flag bits of s and s′, ``flag_dims``), and per group of ``group``
-    episodes each cell's log median absolute residual against the reference
-    groups' (a one-sided prediction t-test); a change when the same cell is
-    anomalous in ``confirm`` groups in a row. Fed like
+    episodes each cell's log upper-quartile absolute residual (``quantile``)
+    against the reference groups' (a one-sided prediction t-test), each flag
+    pattern's cells also pooled over the actions (``pool``); a change when
+    the same cell or pool is anomalous in ``confirm`` groups in a row. Fed like
     :class:`DynamicsResidual`, the action as its index."""
 
     ID: ClassVar[str]
-    def __new__(cls, seed: int = 0, *, confirm: int = 2, flag_dims: Any = [], group: int = 8, level: float = 1e-05, max_reference_groups: int = 64, min_cell_transitions: int = 500, min_group_transitions: int = 20, min_reference_groups: int = 5, ridge: float = 1e-09, state_dim: int = 0) -> "CellResidual": ...
+    def __new__(cls, seed: int = 0, *, confirm: int = 2, flag_dims: Any = [], group: int = 8, level: float = 1e-06, max_reference_groups: int = 64, min_cell_transitions: int = 500, min_group_transitions: int = 20, min_reference_groups: int = 5, pool: bool = True, quantile: float = 0.75, ridge: float = 1e-09, state_dim: int = 0) -> "CellResidual": ...
     def update_transitions(
         self, s: npt.ArrayLike, a: npt.ArrayLike, s_next: npt.ArrayLike, episode: Optional[int] = None
     ) -> bool:

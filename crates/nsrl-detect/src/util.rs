@@ -63,6 +63,26 @@ pub(crate) fn median_in_place(v: &mut [f64]) -> f64 {
     }
 }
 
+/// The `q`-quantile of `v` (reordered), interpolated linearly between order
+/// statistics as NumPy's default (`np.quantile(v, q)`); q = ½ gives
+/// [`median_in_place`]'s value exactly. NaN for an empty slice.
+pub(crate) fn quantile_in_place(v: &mut [f64], q: f64) -> f64 {
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let h = (n - 1) as f64 * q;
+    let lo = (h.floor() as usize).min(n - 1);
+    let f = h - lo as f64;
+    let (_, a, upper) = v.select_nth_unstable_by(lo, |x, y| x.total_cmp(y));
+    let a = *a;
+    if f == 0.0 || upper.is_empty() {
+        return a;
+    }
+    let b = upper.iter().copied().fold(f64::INFINITY, f64::min);
+    (1.0 - f) * a + f * b
+}
+
 /// Checks that every row of `rows` has `dim` columns and finite values.
 pub(crate) fn check_rows(name: &str, rows: &[Vec<f64>], dim: usize) -> crate::error::Result<()> {
     for (i, r) in rows.iter().enumerate() {

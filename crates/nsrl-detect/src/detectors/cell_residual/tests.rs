@@ -71,9 +71,21 @@ fn onsets(
     p_thrust: impl Fn(i64) -> f64,
     flags: bool,
 ) -> Vec<i64> {
+    onsets_with(episodes, wind, p_thrust, flags, true)
+}
+
+/// [`onsets`] with the pools on or off.
+fn onsets_with(
+    episodes: i64,
+    wind: impl Fn(i64) -> f64,
+    p_thrust: impl Fn(i64) -> f64,
+    flags: bool,
+    pool: bool,
+) -> Vec<i64> {
     let mut rng = crate::util::rng(7);
     let mut det = CellResidualConfig {
         flag_dims: if flags { vec![2] } else { vec![] },
+        pool,
         ..Default::default()
     }
     .build(0)
@@ -93,6 +105,34 @@ fn a_stronger_wind_in_the_air_is_found_at_its_group() {
     // The wind doubles at episode 200 (a group boundary: groups of 8).
     let found = onsets(320, |e| if e >= 200 { 0.004 } else { 0.002 }, |_| 0.4, true);
     assert_eq!(found, vec![200]);
+}
+
+#[test]
+fn pools_find_a_small_change_of_every_airborne_cell() {
+    // The wind grows by half at episode 200: each of the three airborne
+    // cells alone (about 170 transitions a group) never reaches the level
+    // twice in a row; their pool does, at the change's group. (On this
+    // stream the pool finds 1.4× and more, single cells not even 1.6×.)
+    let w = |e| if e >= 200 { 0.003 } else { 0.002 };
+    assert_eq!(onsets_with(320, w, |_| 0.4, true, true), vec![200]);
+    assert_eq!(onsets_with(320, w, |_| 0.4, true, false), Vec::<i64>::new());
+}
+
+#[test]
+fn quantile_interpolates_like_numpy() {
+    // np.quantile([3, 1, 4, 1, 5, 9, 2, 6], 0.75) = 5.25 (h = 7·0.75 = 5.25
+    // between the sorted values 5 and 6), its median 3.5;
+    // np.quantile([3, 1, 4, 1, 5], 0.75) = 4.0 (h = 3, no interpolation).
+    let v = [3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0];
+    assert_eq!(crate::util::quantile_in_place(&mut v.clone(), 0.75), 5.25);
+    assert_eq!(
+        crate::util::quantile_in_place(&mut v.clone(), 0.5),
+        crate::util::median_in_place(&mut v.clone())
+    );
+    assert_eq!(crate::util::quantile_in_place(&mut v.clone(), 0.5), 3.5);
+    let mut odd = [3.0, 1.0, 4.0, 1.0, 5.0];
+    assert_eq!(crate::util::quantile_in_place(&mut odd, 0.75), 4.0);
+    assert!(crate::util::quantile_in_place(&mut [], 0.75).is_nan());
 }
 
 #[test]
@@ -222,6 +262,13 @@ fn check_names_the_field_and_its_range() {
                 ..ok.clone()
             },
             "min_reference_groups..=10000",
+        ),
+        (
+            CellResidualConfig {
+                quantile: 1.0,
+                ..ok.clone()
+            },
+            "`quantile`: 1 (allowed: a number in (0, 1))",
         ),
         (
             CellResidualConfig {
