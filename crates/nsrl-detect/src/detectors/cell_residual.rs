@@ -116,7 +116,7 @@ use super::dynamics_residual::{chol_solve, Transition};
 use crate::decision::{Decision, Detector, Structure};
 use crate::error::{bad, DetectError, Result};
 use crate::limits::{at_most, Limit};
-use crate::util::quantile_in_place;
+use crate::util::{mean, quantile_in_place, sample_var};
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::collections::{BTreeMap, VecDeque};
@@ -343,17 +343,12 @@ impl CellData {
 /// Per component, the mean and the spread (at least [`MIN_SPREAD`]) of the
 /// reference groups' L.
 fn mean_sd(stats: &[Vec<f64>], d: usize) -> (Vec<f64>, Vec<f64>) {
-    let m = stats.len() as f64;
-    let mean: Vec<f64> = (0..d)
-        .map(|k| stats.iter().map(|s| s[k]).sum::<f64>() / m)
-        .collect();
-    let sd = (0..d)
+    (0..d)
         .map(|k| {
-            let v = stats.iter().map(|s| (s[k] - mean[k]).powi(2)).sum::<f64>() / (m - 1.0);
-            v.sqrt().max(MIN_SPREAD)
+            let column: Vec<f64> = stats.iter().map(|s| s[k]).collect();
+            (mean(&column), sample_var(&column).sqrt().max(MIN_SPREAD))
         })
-        .collect();
-    (mean, sd)
+        .unzip()
 }
 
 /// The key of a flag pattern's pool (above every cell's key).
