@@ -49,23 +49,12 @@ pub(crate) fn sample_var(x: &[f64]) -> f64 {
 /// Median as NumPy computes it (mean of the two middle values for an even
 /// count). Reorders `v`.
 pub(crate) fn median_in_place(v: &mut [f64]) -> f64 {
-    let n = v.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    let (_, hi, _) = v.select_nth_unstable_by(n / 2, |a, b| a.total_cmp(b));
-    let hi = *hi;
-    if n % 2 == 1 {
-        hi
-    } else {
-        let lo = v[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        0.5 * (lo + hi)
-    }
+    quantile_in_place(v, 0.5)
 }
 
 /// The `q`-quantile of `v` (reordered), interpolated linearly between order
-/// statistics as NumPy's default (`np.quantile(v, q)`); q = ½ gives
-/// [`median_in_place`]'s value exactly. NaN for an empty slice.
+/// statistics as NumPy's default (`np.quantile(v, q)`; q = ½ is the
+/// median). NaN for an empty slice.
 pub(crate) fn quantile_in_place(v: &mut [f64], q: f64) -> f64 {
     let n = v.len();
     if n == 0 {

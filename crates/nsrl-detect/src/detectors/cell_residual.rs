@@ -383,13 +383,8 @@ pub fn prediction_test(reference: &[f64], value: f64) -> Option<(f64, f64)> {
         return None;
     }
     let mf = m as f64;
-    let mean = reference.iter().sum::<f64>() / mf;
-    let var = reference
-        .iter()
-        .map(|v| (v - mean) * (v - mean))
-        .sum::<f64>()
-        / (mf - 1.0);
-    let t = (value - mean) / (var.sqrt().max(MIN_SPREAD) * (1.0 + 1.0 / mf).sqrt());
+    let sd = sample_var(reference).sqrt().max(MIN_SPREAD);
+    let t = (value - mean(reference)) / (sd * (1.0 + 1.0 / mf).sqrt());
     let dist = StudentsT::new(0.0, 1.0, mf - 1.0).ok()?;
     Some((t, dist.sf(t)))
 }

@@ -121,17 +121,17 @@ fn pools_find_a_small_change_of_every_airborne_cell() {
 #[test]
 fn quantile_interpolates_like_numpy() {
     // np.quantile([3, 1, 4, 1, 5, 9, 2, 6], 0.75) = 5.25 (h = 7·0.75 = 5.25
-    // between the sorted values 5 and 6), its median 3.5;
+    // between the sorted values 5 and 6), its median 3.5 (the mean of the
+    // two middle values);
     // np.quantile([3, 1, 4, 1, 5], 0.75) = 4.0 (h = 3, no interpolation).
     let v = [3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0];
     assert_eq!(crate::util::quantile_in_place(&mut v.clone(), 0.75), 5.25);
-    assert_eq!(
-        crate::util::quantile_in_place(&mut v.clone(), 0.5),
-        crate::util::median_in_place(&mut v.clone())
-    );
     assert_eq!(crate::util::quantile_in_place(&mut v.clone(), 0.5), 3.5);
-    let mut odd = [3.0, 1.0, 4.0, 1.0, 5.0];
-    assert_eq!(crate::util::quantile_in_place(&mut odd, 0.75), 4.0);
+    assert_eq!(crate::util::median_in_place(&mut v.clone()), 3.5);
+    let odd = [3.0, 1.0, 4.0, 1.0, 5.0];
+    assert_eq!(crate::util::quantile_in_place(&mut odd.clone(), 0.75), 4.0);
+    // np.median([3, 1, 4, 1, 5]) = 3.0.
+    assert_eq!(crate::util::median_in_place(&mut odd.clone()), 3.0);
     assert!(crate::util::quantile_in_place(&mut [], 0.75).is_nan());
 }
 
