@@ -300,6 +300,44 @@ pub fn schedule_of(id: &str, overrides: &EnvOverrides) -> Result<Option<Schedule
     Ok(overrides.schedule.clone().or(preset))
 }
 
+/// A fixed parameter value of an experiment's overrides that a stage of
+/// its schedule sets again.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReplacedParam {
+    /// The parameter's name.
+    pub param: String,
+    /// The first stage (index, ≥ 1) that names it.
+    pub stage: usize,
+    /// That stage's change point.
+    pub at: u64,
+    /// What the change point counts.
+    pub unit: crate::schedule::Unit,
+}
+
+/// The fixed parameter values of `overrides` that a later stage of `id`'s
+/// schedule replaces, in parameter order: such a `params` value holds only
+/// until that change point, so an experiment meant to be stationary at it
+/// is not.
+pub fn replaced_params(id: &str, overrides: &EnvOverrides) -> Result<Vec<ReplacedParam>, EnvError> {
+    let Some(s) = schedule_of(id, overrides)? else {
+        return Ok(Vec::new());
+    };
+    Ok(overrides
+        .params
+        .keys()
+        .filter_map(|k| {
+            (1..s.stages.len())
+                .find(|&i| s.stages[i].params.contains_key(k))
+                .map(|i| ReplacedParam {
+                    param: k.clone(),
+                    stage: i,
+                    at: s.change_points[i - 1],
+                    unit: s.unit,
+                })
+        })
+        .collect())
+}
+
 /// Makes `id` with an experiment's overrides: its own schedule, fixed
 /// parameter values, time limit.
 pub fn make_with(id: &str, seed: u64, overrides: &EnvOverrides) -> Result<Box<dyn Env>, EnvError> {
@@ -472,6 +510,26 @@ mod tests {
 
     fn toml_like(json: &str) -> EnvOverrides {
         serde_json::from_str(json).unwrap()
+    }
+
+    #[test]
+    fn overrides_a_stage_replaces_are_named() {
+        // Every stage of cartpole-ns sets gravity, masspole and force_mag
+        // (Table 3.1; changes at episodes 500 and 1000); tau is in none.
+        let ov = EnvOverrides {
+            params: [("gravity".to_string(), 5.0), ("tau".to_string(), 0.01)].into(),
+            ..Default::default()
+        };
+        assert_eq!(
+            replaced_params("cartpole-ns", &ov).unwrap(),
+            vec![ReplacedParam {
+                param: "gravity".into(),
+                stage: 1,
+                at: 500,
+                unit: crate::schedule::Unit::Episodes
+            }]
+        );
+        assert!(replaced_params("cartpole", &ov).unwrap().is_empty());
     }
 
     #[test]

@@ -521,6 +521,32 @@ fn defect3_change_points_past_the_budget_are_never_silent() {
 }
 
 #[test]
+fn a_fixed_param_that_a_stage_sets_again_is_warned_of() {
+    // `[env_overrides.params] wind_power = 5` on lunarlander-ns looked like a
+    // stationary control but lasted only until stage 2 set 10 (stop 28's
+    // note). Here tiny_experiment's stage 1 sets gravity at episode 40.
+    let d = tmp("replaced_param");
+    let f = tiny_experiment(&d, "fixed", &["ppo"], 120);
+    let text = std::fs::read_to_string(&f).unwrap() + "\n[env_overrides.params]\ngravity = 5.0\n";
+    std::fs::write(&f, text).unwrap();
+    let o = nsrl(&[
+        "run",
+        f.to_str().unwrap(),
+        "--jobs",
+        "1",
+        "--out",
+        d.join("x").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("env_overrides.params.gravity holds only for the first 40 episodes"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
 fn first_seed_moves_a_presets_runs_to_other_seeds() {
     // Held-out seeds on a preset: `--first-seed 20 --seeds 2` runs seeds
     // 20 and 21, and the experiment file it records says so.

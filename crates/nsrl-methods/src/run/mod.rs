@@ -323,6 +323,25 @@ pub fn run_one(
     })
 }
 
+/// Warns, once per experiment, of each `[env_overrides.params]` value that a
+/// stage of the schedule replaces: such a value is not a stationary setting
+/// (`wind_power = 5` on `lunarlander-ns` lasts until its stage sets 10).
+fn warn_replaced_params(cfg: &ExperimentConfig) -> Result<()> {
+    let replaced = nsrl_envs::registry::replaced_params(&cfg.env, &cfg.env_overrides)
+        .map_err(|e| ExperimentError::Invalid(format!("env_overrides: {e}")))?;
+    for r in replaced {
+        tracing::warn!(
+            "env_overrides.params.{k} holds only for the first {at} {unit}: stage {stage} of {env}'s schedule sets {k} again there; for a fixed {k}, give a schedule (or a stationary id) without it",
+            k = r.param,
+            unit = r.unit,
+            at = r.at,
+            stage = r.stage,
+            env = cfg.env
+        );
+    }
+    Ok(())
+}
+
 /// Runs every method × seed of `cfg` into `out` with `jobs` threads.
 /// Returns the results in (method, seed) order.
 pub fn run_all<'r>(
@@ -334,6 +353,7 @@ pub fn run_all<'r>(
 ) -> Result<Vec<(MethodSpec<'r>, Vec<RunResult>)>> {
     let specs = reg.specs(cfg)?;
     let seeds = cfg.seed_list();
+    warn_replaced_params(cfg)?;
     let plan: Vec<(usize, usize)> = (0..specs.len())
         .flat_map(|m| (0..seeds.len()).map(move |s| (m, s)))
         .collect();
