@@ -542,9 +542,20 @@ fn tb_step(env_step: u64) -> i64 {
     i64::try_from(env_step).unwrap_or(i64::MAX)
 }
 
-/// `Some(v)` as `v`, `None` as an empty field.
+/// `Some(v)` as `v`, `None` as an empty field. Rust's `{}` never writes an
+/// exponent (a p-value of 1e-300 would be three hundred zeros), so a value
+/// below 1e-5 or from 1e16 in magnitude is written as `{:e}`; both forms
+/// keep the shortest digits that read back to the same `f64`.
 pub fn opt(x: Option<f64>) -> String {
-    x.map(|v| format!("{v}")).unwrap_or_default()
+    x.map(|v| {
+        let a = v.abs();
+        if a != 0.0 && a.is_finite() && !(1e-5..1e16).contains(&a) {
+            format!("{v:e}")
+        } else {
+            format!("{v}")
+        }
+    })
+    .unwrap_or_default()
 }
 
 /// A finished run read back from its folder.
@@ -662,6 +673,19 @@ mod tests {
         };
         assert_eq!(d.line(), "3,9,1000,,2.5,");
         assert_eq!(DetectionRow::parse(&d.line()), Some(d));
+        // A p-value of 3.8e-65 (a MiniGrid detection) in 22 characters, not
+        // 85, and read back exactly.
+        let tiny = DetectionRow {
+            p_value: Some(3.7892712258298724e-65),
+            score: Some(1e-5),
+            extent: Some(-2.5e17),
+            ..d
+        };
+        assert_eq!(
+            tiny.line(),
+            "3,9,1000,3.7892712258298724e-65,0.00001,-2.5e17"
+        );
+        assert_eq!(DetectionRow::parse(&tiny.line()), Some(tiny));
         assert_eq!(EpisodeRow::parse("1,2,3"), None);
         assert_eq!(DetectionRow::parse("1,2,3,x,,"), None);
     }
