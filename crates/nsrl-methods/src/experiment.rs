@@ -182,8 +182,11 @@ pub fn summarize(
 
 /// The report's notes: the budget, the learner, each method's own.
 fn notes(reg: &Registry, cfg: &ExperimentConfig) -> Vec<String> {
+    let thesis = crate::thesis::table3_budget(&cfg.env)
+        .map(|b| format!(" (thesis: {b} episodes, 10 seeds)"))
+        .unwrap_or_default();
     let mut n = vec![format!(
-        "Budget: {} episodes per run, {} seed(s) (thesis: 1500 episodes, 10 seeds); PPO preset `{}`.",
+        "Budget: {} episodes per run, {} seed(s){thesis}; PPO preset `{}`.",
         cfg.episodes, cfg.seeds, cfg.ppo.preset
     )];
     if cfg.budget_cut {

@@ -35,14 +35,25 @@ pub fn table3_row(config: &ExperimentConfig) -> Option<Table3Row> {
     if config.env_overrides.schedule.is_some() || config.velocity_noise != 0.0 {
         return None;
     }
-    let (row, budget) = match config.env.as_str() {
-        "cartpole-ns" | "cartpole-ns-3" => (Table3Row::CartPole, 1500),
-        "lunarlander-ns" => (Table3Row::LunarLander, 1500),
-        "minigrid-ns" => (Table3Row::MiniGrid, 45_000),
-        "vizdoom-ns" => (Table3Row::ViZDoom, 7500),
+    let row = match config.env.as_str() {
+        "cartpole-ns" | "cartpole-ns-3" => Table3Row::CartPole,
+        "lunarlander-ns" => Table3Row::LunarLander,
+        "minigrid-ns" => Table3Row::MiniGrid,
+        "vizdoom-ns" => Table3Row::ViZDoom,
         _ => return None,
     };
-    (config.episodes >= budget).then_some(row)
+    (config.episodes >= table3_budget(config.env.as_str())?).then_some(row)
+}
+
+/// Chapter 3's budget (episodes per run, Table 3.2) on `env`, if `env` is
+/// one of its environments' schedules.
+pub fn table3_budget(env: &str) -> Option<u64> {
+    match env {
+        "cartpole-ns" | "cartpole-ns-3" | "lunarlander-ns" => Some(1500),
+        "minigrid-ns" => Some(45_000),
+        "vizdoom-ns" => Some(7500),
+        _ => None,
+    }
 }
 
 /// A column of Table 4.1 (Chapter 4's ViZDoom scenarios): the scenario of
@@ -157,6 +168,10 @@ mod tests {
         let mut noisy = c("cartpole-ns", 1500);
         noisy.velocity_noise = 0.01;
         assert_eq!(table3_row(&noisy), None);
+        // Table 3.2's budgets, which the report's notes quote.
+        assert_eq!(table3_budget("minigrid-ns"), Some(45_000));
+        assert_eq!(table3_budget("vizdoom-ns"), Some(7500));
+        assert_eq!(table3_budget("vizdoom-basic-ns"), None);
     }
 
     #[test]
