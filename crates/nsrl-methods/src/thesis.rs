@@ -35,25 +35,25 @@ pub fn table3_row(config: &ExperimentConfig) -> Option<Table3Row> {
     if config.env_overrides.schedule.is_some() || config.velocity_noise != 0.0 {
         return None;
     }
-    let row = match config.env.as_str() {
-        "cartpole-ns" | "cartpole-ns-3" => Table3Row::CartPole,
-        "lunarlander-ns" => Table3Row::LunarLander,
-        "minigrid-ns" => Table3Row::MiniGrid,
-        "vizdoom-ns" => Table3Row::ViZDoom,
-        _ => return None,
-    };
-    (config.episodes >= table3_budget(config.env.as_str())?).then_some(row)
+    let (row, budget) = table3_env(&config.env)?;
+    (config.episodes >= budget).then_some(row)
 }
 
 /// Chapter 3's budget (episodes per run, Table 3.2) on `env`, if `env` is
 /// one of its environments' schedules.
 pub fn table3_budget(env: &str) -> Option<u64> {
-    match env {
-        "cartpole-ns" | "cartpole-ns-3" | "lunarlander-ns" => Some(1500),
-        "minigrid-ns" => Some(45_000),
-        "vizdoom-ns" => Some(7500),
-        _ => None,
-    }
+    table3_env(env).map(|(_, budget)| budget)
+}
+
+/// The row of Chapter 3's tables that `env`'s schedule is, with its budget.
+fn table3_env(env: &str) -> Option<(Table3Row, u64)> {
+    Some(match env {
+        "cartpole-ns" | "cartpole-ns-3" => (Table3Row::CartPole, 1500),
+        "lunarlander-ns" => (Table3Row::LunarLander, 1500),
+        "minigrid-ns" => (Table3Row::MiniGrid, 45_000),
+        "vizdoom-ns" => (Table3Row::ViZDoom, 7500),
+        _ => return None,
+    })
 }
 
 /// A column of Table 4.1 (Chapter 4's ViZDoom scenarios): the scenario of

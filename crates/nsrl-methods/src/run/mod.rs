@@ -327,9 +327,7 @@ pub fn run_one(
 /// stage of the schedule replaces: such a value is not a stationary setting
 /// (`wind_power = 5` on `lunarlander-ns` lasts until its stage sets 10).
 fn warn_replaced_params(cfg: &ExperimentConfig) -> Result<()> {
-    let replaced = nsrl_envs::registry::replaced_params(&cfg.env, &cfg.env_overrides)
-        .map_err(|e| ExperimentError::Invalid(format!("env_overrides: {e}")))?;
-    for r in replaced {
+    for r in nsrl_envs::registry::replaced_params(&cfg.env, &cfg.env_overrides)? {
         tracing::warn!(
             "env_overrides.params.{k} holds only for the first {at} {unit}: stage {stage} of {env}'s schedule sets {k} again there; for a fixed {k}, give a schedule (or a stationary id) without it",
             k = r.param,
