@@ -48,8 +48,14 @@
 //! are kept and, for `match_window` episodes after a change's onset, each
 //! episode is tested against them too: `confirm` episodes in a row that a
 //! kept table explains (not anomalous against it, and at least half of the
-//! episode's pairs known there) recognise a return to that world, whose table becomes the reference again with the new episodes
-//! added. The decision's score and extent are the episode's contradiction
+//! episode's pairs known there) recognise a return to that world, whose
+//! table becomes the reference again with the new episodes added. Only a
+//! world that also explains the episodes that declared the change can be
+//! recognised: they are the change's evidence, and a world they contradict
+//! (always the one just left) is not the one returned to, however many
+//! later episodes it fails to contradict (a MiniGrid path that avoids the
+//! moved wall contradicts nothing of the old layout; on three seeds of a
+//! full MiniGrid run such episodes "recognised" the layout just left). The decision's score and extent are the episode's contradiction
 //! rate k / n, its p-value min(1, p × `bonferroni_n`).
 //!
 //! Rows (`nsrl detect`): `episode, s_1 … s_D, a_1 … a_K, s′_1 … s′_D` as
@@ -200,6 +206,7 @@ impl TransitionTableConfig {
             next_world: 1,
             onset: None,
             streaks: Vec::new(),
+            fits_onset: Vec::new(),
             since_change: Vec::new(),
             recognised: None,
             trace: None,
@@ -342,6 +349,9 @@ pub struct TransitionTable {
     /// Per past world, the episodes in a row it has explained since the
     /// last change.
     streaks: Vec<usize>,
+    /// Per past world, whether it explains every episode that declared the
+    /// last change (only such a world can be recognised).
+    fits_onset: Vec<bool>,
     /// The episodes since the last declared change (while a return may
     /// still be recognised).
     since_change: Vec<Vec<Keys>>,
@@ -450,6 +460,13 @@ impl TransitionTable {
                     self.past.remove(0);
                 }
                 self.streaks = vec![0; self.past.len()];
+                self.fits_onset = (0..self.past.len())
+                    .map(|w| {
+                        pending
+                            .iter()
+                            .all(|(i, k)| self.explains(&self.past[w].1, *i, k))
+                    })
+                    .collect();
                 self.since_change = pending.into_iter().map(|(_, k)| k).collect();
             }
             self.world = self.next_world;
@@ -478,6 +495,14 @@ impl TransitionTable {
         }
     }
 
+    /// Whether `table` explains the episode: not anomalous against it, and
+    /// most of the episode's pairs known there (an episode of pairs no
+    /// world knows is explained by none).
+    fn explains(&self, table: &Table, index: i64, keys: &[Keys]) -> bool {
+        self.test(table, index, keys)
+            .is_some_and(|t| !t.anomalous && 2 * t.known >= keys.len() as u64)
+    }
+
     /// Tests the episode against the kept worlds while a return may be
     /// recognised; on a recognition the world's table becomes the reference.
     fn look_for_return(&mut self, index: i64, keys: &[Keys]) {
@@ -492,11 +517,7 @@ impl TransitionTable {
         }
         let mut best = None;
         for w in 0..self.past.len() {
-            // Explained: not anomalous, and most of the episode's pairs known
-            // there (an episode of pairs no world knows is explained by none).
-            let explained = self
-                .test(&self.past[w].1, index, keys)
-                .is_some_and(|t| !t.anomalous && 2 * t.known >= keys.len() as u64);
+            let explained = self.fits_onset[w] && self.explains(&self.past[w].1, index, keys);
             self.streaks[w] = if explained { self.streaks[w] + 1 } else { 0 };
             if self.streaks[w] >= self.cfg.confirm && best.is_none() {
                 best = Some(w);
@@ -519,6 +540,7 @@ impl TransitionTable {
         self.world = number;
         self.recognised = Some(number);
         self.streaks.clear();
+        self.fits_onset.clear();
     }
 
     fn check_episode(&self, episode: &[Transition]) -> Result<()> {

@@ -163,6 +163,54 @@ fn a_return_to_a_kept_world_is_recognised() {
 }
 
 #[test]
+fn a_world_the_declaring_episodes_contradict_is_not_recognised() {
+    // World 0: the ring of 11 cells, step 1. From episode 100 (world 1)
+    // action 1 from cell 5 lands on cell 7 (a moved wall). Episodes 100 and
+    // 101 (120 steps) cross cell 5 several times and declare the change; from 102 on the episodes are
+    // 4 steps long and never reach cell 5, so world 0's table contradicts
+    // none of them. Without the declaring episodes' check they would
+    // recognise a "return" to world 0 at 103 (two in a row).
+    let episode = |ep: i64| {
+        let len = match ep {
+            ..100 => 40,
+            100..102 => 120,
+            _ => 4,
+        };
+        let mut e = ring(ep, 11, 1, len);
+        if ep >= 100 {
+            let mut s = 0.0;
+            for t in e.iter_mut() {
+                t.s = vec![s];
+                let next = if t.a[0] == 1.0 { (s as i64 + 1) % 11 } else { s as i64 };
+                let next = if s == 5.0 && t.a[0] == 1.0 { 7 } else { next };
+                t.s_next = vec![next as f64];
+                s = next as f64;
+            }
+        }
+        e
+    };
+    let mut det = TransitionTableConfig {
+        confirm: 2,
+        remember_worlds: 4,
+        ..Default::default()
+    }
+    .build(0)
+    .unwrap();
+    let mut seen = Vec::new();
+    for ep in 0..200 {
+        let d = det.update_episode(ep, &episode(ep)).unwrap();
+        if d.changed {
+            seen.push(("change", ep, det.world()));
+        }
+        if let Some(w) = det.recognised() {
+            seen.push(("return", ep, w));
+        }
+    }
+    assert_eq!(seen, vec![("change", 101, 1)]);
+    assert_eq!(det.world(), 1);
+}
+
+#[test]
 fn rows_infer_the_state_and_bad_rows_are_refused() {
     let opts = parse_options(&["confirm=2".to_string()]).unwrap();
     let mut det = build_detector("transition-table", &opts, 0).unwrap();
