@@ -90,14 +90,29 @@ fn scale_with_sigma(rows: &[&[f64]], sigma: f64) -> (Vec<Vec<f64>>, f64) {
 /// σ may be subnormal or huge (the rows are scaled): a zero distance always
 /// gives 1, and g = ∞ (σ² underflowed) gives 0 for every other pair.
 pub(crate) fn kernel_matrix(rows: &[Vec<f64>], sigma: f64) -> Vec<f64> {
-    let n = rows.len();
+    kernel_from_dists(&pair_sq_dists(rows), rows.len(), sigma)
+}
+
+/// The kernel value of a squared distance at g = 1 / (2σ²).
+fn rbf(g: f64, d2: f64) -> f64 {
+    if d2 == 0.0 {
+        1.0
+    } else {
+        (-g * d2).exp()
+    }
+}
+
+/// The N × N kernel matrix from the pairs' squared distances
+/// ([`pair_sq_dists`]'s order).
+fn kernel_from_dists(d2: &[f64], n: usize, sigma: f64) -> Vec<f64> {
     let g = 1.0 / (2.0 * sigma * sigma);
     let mut k = vec![0.0; n * n];
+    let mut pair = 0;
     for i in 0..n {
         k[i * n + i] = 1.0;
         for j in i + 1..n {
-            let d2 = sq_dist(&rows[i], &rows[j]);
-            let v = if d2 == 0.0 { 1.0 } else { (-g * d2).exp() };
+            let v = rbf(g, d2[pair]);
+            pair += 1;
             k[i * n + j] = v;
             k[j * n + i] = v;
         }
@@ -187,6 +202,13 @@ pub fn mmd2_unbiased(x: &[Vec<f64>], y: &[Vec<f64>], sigma: f64) -> f64 {
 
 /// MMD²_u test: statistic, permutation p-value over `permutations`
 /// relabellings (0 = none), optionally permuting whole groups.
+///
+/// The pairwise distances are computed once for the median heuristic and
+/// the kernel. With groups, each permutation's statistic is read off the
+/// groups' block sums of the kernel (U × U for U groups) instead of the
+/// N × N matrix: the same value up to the order of the additions (the
+/// permutation test's tolerance of 1e-12 × |observed| absorbs it), at
+/// O(N + U²) per permutation instead of O(N²).
 pub fn mmd_test(
     x: &[Vec<f64>],
     y: &[Vec<f64>],
@@ -198,18 +220,197 @@ pub fn mmd_test(
     check_pair("mmd", x, y, 2)?;
     let pooled = crate::util::pooled(x, y);
     crate::limits::check_pooled("mmd", pooled.len(), crate::limits::MAX_PAIRWISE_ROWS)?;
-    let sigma = match bandwidth {
-        Bandwidth::Median => median_heuristic(&pooled),
-        Bandwidth::Fixed(s) if s > 0.0 && s.is_finite() => s,
-        Bandwidth::Fixed(s) => {
+    if let Bandwidth::Fixed(s) = bandwidth {
+        if !(s > 0.0 && s.is_finite()) {
             return Err(crate::error::bad("bandwidth", s, "a finite number > 0"));
         }
+    }
+    let s = crate::limits::max_abs(&pooled);
+    let (d2, sigma_out, sigma) = if s > 0.0 && s.is_finite() {
+        // The rows that median_heuristic and scale_with_sigma both scale
+        // by s, and their squared distances, computed once.
+        let scaled = crate::limits::scaled(&pooled, s);
+        let d2 = pair_sq_dists(&scaled);
+        let sigma = match bandwidth {
+            Bandwidth::Median => {
+                let mut d: Vec<f64> = d2.iter().map(|v| v.sqrt()).collect();
+                let m = median_in_place(&mut d) * s;
+                if m > 0.0 && m.is_finite() {
+                    m
+                } else {
+                    1.0
+                }
+            }
+            Bandwidth::Fixed(f) => f,
+        };
+        (d2, sigma, sigma / s)
+    } else {
+        // All rows zero: every distance is 0 and σ is 1 (or the given one).
+        let sigma = match bandwidth {
+            Bandwidth::Median => 1.0,
+            Bandwidth::Fixed(f) => f,
+        };
+        let d2 = pair_sq_dists(&crate::limits::scaled(&pooled, 0.0));
+        (d2, sigma, sigma)
     };
-    let (scaled, sig) = scale_with_sigma(&pooled, sigma);
-    let k = kernel_matrix(&scaled, sig);
     let n = pooled.len();
-    let test = permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
-        mmd2_from_kernel(&k, n, a, b)
-    })?;
-    Ok(MmdResult { test, sigma })
+    let test = match groups {
+        Some(gr) => {
+            let unit = unit_of_rows(gr);
+            let units = unit.iter().max().map_or(0, |u| u + 1);
+            // Block sums G[u][v] = Σ_{i ∈ u, j ∈ v} k(x_i, x_j), diagonal
+            // entries (k = 1) included.
+            let g = 1.0 / (2.0 * sigma * sigma);
+            let mut blocks = vec![0.0; units * units];
+            let mut pair = 0;
+            for i in 0..n {
+                blocks[unit[i] * units + unit[i]] += 1.0;
+                for j in i + 1..n {
+                    let v = rbf(g, d2[pair]);
+                    pair += 1;
+                    blocks[unit[i] * units + unit[j]] += v;
+                    blocks[unit[j] * units + unit[i]] += v;
+                }
+            }
+            let mut in_a = vec![false; units];
+            permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
+                in_a.iter_mut().for_each(|f| *f = false);
+                for &i in a {
+                    in_a[unit[i]] = true;
+                }
+                mmd2_from_blocks(&blocks, &in_a, a.len(), b.len())
+            })?
+        }
+        None => {
+            let k = kernel_from_dists(&d2, n, sigma);
+            permutation_test(x.len(), y.len(), None, permutations, seed, |a, b| {
+                mmd2_from_kernel(&k, n, a, b)
+            })?
+        }
+    };
+    Ok(MmdResult {
+        test,
+        sigma: sigma_out,
+    })
+}
+
+/// The squared distances of all pairs i < j, in the order (0,1), (0,2), …,
+/// (1,2), ….
+fn pair_sq_dists(rows: &[Vec<f64>]) -> Vec<f64> {
+    let n = rows.len();
+    let mut d = Vec::with_capacity(n * n.saturating_sub(1) / 2);
+    for i in 0..n {
+        for j in i + 1..n {
+            d.push(sq_dist(&rows[i], &rows[j]));
+        }
+    }
+    d
+}
+
+/// Each pooled row's unit (A's groups first, then B's, numbered in order of
+/// first appearance): the units the permutation test moves.
+fn unit_of_rows(g: Groups<'_>) -> Vec<usize> {
+    let mut out = Vec::with_capacity(g.a.len() + g.b.len());
+    let mut next = 0;
+    for labels in [g.a, g.b] {
+        let mut seen: Vec<(i64, usize)> = Vec::new();
+        for &l in labels {
+            let u = match seen.iter().find(|(k, _)| *k == l) {
+                Some(&(_, u)) => u,
+                None => {
+                    seen.push((l, next));
+                    next += 1;
+                    next - 1
+                }
+            };
+            out.push(u);
+        }
+    }
+    out
+}
+
+/// MMD²_u from the units' kernel block sums, the units in sample A and the
+/// two sample sizes (NaN when a side has fewer than two rows): the sums over
+/// pairs i ≠ j are the blocks' sums less the na (nb) diagonal ones.
+fn mmd2_from_blocks(blocks: &[f64], in_a: &[bool], na: usize, nb: usize) -> f64 {
+    if na < 2 || nb < 2 {
+        return f64::NAN;
+    }
+    let units = in_a.len();
+    let (mut saa, mut sab, mut sbb) = (0.0, 0.0, 0.0);
+    for u in 0..units {
+        let row = &blocks[u * units..(u + 1) * units];
+        for (v, b) in row.iter().enumerate() {
+            match (in_a[u], in_a[v]) {
+                (true, true) => saa += b,
+                (false, false) => sbb += b,
+                (true, false) => sab += b,
+                (false, true) => {}
+            }
+        }
+    }
+    let (fa, fb) = (na as f64, nb as f64);
+    (saa - fa) / (fa * (fa - 1.0)) + (sbb - fb) / (fb * (fb - 1.0)) - 2.0 * sab / (fa * fb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The test as the N × N route computes it: median heuristic, kernel
+    /// matrix, and every permutation's statistic from the whole matrix.
+    fn direct(
+        x: &[Vec<f64>],
+        y: &[Vec<f64>],
+        perms: usize,
+        seed: u64,
+        g: Option<Groups<'_>>,
+    ) -> TestResult {
+        let pooled = crate::util::pooled(x, y);
+        let sigma = median_heuristic(&pooled);
+        let (scaled, sig) = scale_with_sigma(&pooled, sigma);
+        let k = kernel_matrix(&scaled, sig);
+        let n = pooled.len();
+        permutation_test(x.len(), y.len(), g, perms, seed, |a, b| {
+            mmd2_from_kernel(&k, n, a, b)
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn block_sums_give_the_direct_statistic_and_p_value() {
+        // Episodes of 3..9 states of a 4-d walk; sample B shifted by 0, 0.3
+        // or 1.5 (no change, a small one, a large one), over 30 seeds.
+        for case in 0..30u64 {
+            let shift = [0.0, 0.3, 1.5][(case % 3) as usize];
+            let mut r = crate::util::rng(case);
+            let mut side = |off: f64| {
+                let (mut rows, mut labels) = (Vec::new(), Vec::new());
+                for ep in 0..5i64 {
+                    let len = 3 + rand::Rng::random_range(&mut r, 0..7);
+                    for _ in 0..len {
+                        let v: Vec<f64> = (0..4)
+                            .map(|_| rand::Rng::random::<f64>(&mut r) + off)
+                            .collect();
+                        rows.push(v);
+                        labels.push(ep);
+                    }
+                }
+                (rows, labels)
+            };
+            let (x, ga) = side(0.0);
+            let (y, gb) = side(shift);
+            let groups = Some(Groups { a: &ga, b: &gb });
+            let fast = mmd_test(&x, &y, Bandwidth::Median, 199, case, groups).unwrap();
+            let slow = direct(&x, &y, 199, case, groups);
+            // The terms are kernel means in [0, 1]: rounding is absolute.
+            let diff = (fast.test.statistic - slow.statistic).abs();
+            assert!(diff <= 1e-12, "case {case}: {diff}");
+            assert_eq!(fast.test.p_value, slow.p_value, "case {case}");
+            assert_eq!(fast.sigma, median_heuristic(&crate::util::pooled(&x, &y)));
+            // Without groups the route is the matrix's, bit for bit.
+            let fast = mmd_test(&x, &y, Bandwidth::Median, 99, case, None).unwrap();
+            assert_eq!(fast.test, direct(&x, &y, 99, case, None), "case {case}");
+        }
+    }
 }

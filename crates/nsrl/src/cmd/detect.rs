@@ -187,6 +187,21 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             mmd::mmd_test(&x, &y, mmd::Bandwidth::Median, perms, 0, None).unwrap();
         }),
     );
+    // DARL's episodic test at MiniGrid's shape: 5 episodes of 40 states of
+    // 147 values per side, whole episodes permuted.
+    let (ga, gb) = (gaussian(200, 147, 0.0, 7), gaussian(200, 147, 0.0, 8));
+    let labels: Vec<i64> = (0..200).map(|i| i / 40).collect();
+    report(
+        "mmd2 grouped permutation test",
+        &format!("2x200x147 in 2x5 episodes, {perms} permutations"),
+        time(reps(20), || {
+            let g = nsrl_detect::stats::permutation::Groups {
+                a: &labels,
+                b: &labels,
+            };
+            mmd::mmd_test(&ga, &gb, mmd::Bandwidth::Median, perms, 0, Some(g)).unwrap();
+        }),
+    );
     let (ea, eb) = (gaussian(64, 8, 0.0, 3), gaussian(64, 8, 0.0, 4));
     report(
         "w1 permutation test",

@@ -181,7 +181,11 @@ fn a_world_the_declaring_episodes_contradict_is_not_recognised() {
             let mut s = 0.0;
             for t in e.iter_mut() {
                 t.s = vec![s];
-                let next = if t.a[0] == 1.0 { (s as i64 + 1) % 11 } else { s as i64 };
+                let next = if t.a[0] == 1.0 {
+                    (s as i64 + 1) % 11
+                } else {
+                    s as i64
+                };
                 let next = if s == 5.0 && t.a[0] == 1.0 { 7 } else { next };
                 t.s_next = vec![next as f64];
                 s = next as f64;
