@@ -131,8 +131,12 @@ fn a_stationary_world_stays_quiet_and_a_change_is_declared_once() {
     assert!(trace.iter().filter(|t| t.index > 202).all(|t| !t.anomalous));
 }
 
-#[test]
-fn a_return_to_a_kept_world_is_recognised() {
+/// Feeds `episodes` episodes (confirm 2, four kept worlds) and lists the
+/// declared changes and recognised returns: (what, episode, world).
+fn worlds_seen(
+    episodes: i64,
+    episode: impl Fn(i64) -> Vec<Transition>,
+) -> (Vec<(&'static str, i64, usize)>, TransitionTable) {
     let mut det = TransitionTableConfig {
         confirm: 2,
         remember_worlds: 4,
@@ -141,10 +145,8 @@ fn a_return_to_a_kept_world_is_recognised() {
     .build(0)
     .unwrap();
     let mut seen = Vec::new();
-    for ep in 0..300 {
-        // Worlds: step 1, step 2 from episode 100, step 1 again from 200.
-        let step = if (100..200).contains(&ep) { 2 } else { 1 };
-        let d = det.update_episode(ep, &ring(ep, 11, step, 40)).unwrap();
+    for ep in 0..episodes {
+        let d = det.update_episode(ep, &episode(ep)).unwrap();
         if d.changed {
             seen.push(("change", ep, det.world()));
         }
@@ -152,6 +154,16 @@ fn a_return_to_a_kept_world_is_recognised() {
             seen.push(("return", ep, w));
         }
     }
+    (seen, det)
+}
+
+#[test]
+fn a_return_to_a_kept_world_is_recognised() {
+    // Worlds: step 1, step 2 from episode 100, step 1 again from 200.
+    let (seen, det) = worlds_seen(300, |ep| {
+        let step = if (100..200).contains(&ep) { 2 } else { 1 };
+        ring(ep, 11, step, 40)
+    });
     // The change to step 2 is declared at 101 (world 1), the change back at
     // 201 (a new number, 2, at first); the two episodes after it are
     // explained by world 0's kept table: recognised at 203.
@@ -193,23 +205,7 @@ fn a_world_the_declaring_episodes_contradict_is_not_recognised() {
         }
         e
     };
-    let mut det = TransitionTableConfig {
-        confirm: 2,
-        remember_worlds: 4,
-        ..Default::default()
-    }
-    .build(0)
-    .unwrap();
-    let mut seen = Vec::new();
-    for ep in 0..200 {
-        let d = det.update_episode(ep, &episode(ep)).unwrap();
-        if d.changed {
-            seen.push(("change", ep, det.world()));
-        }
-        if let Some(w) = det.recognised() {
-            seen.push(("return", ep, w));
-        }
-    }
+    let (seen, det) = worlds_seen(200, episode);
     assert_eq!(seen, vec![("change", 101, 1)]);
     assert_eq!(det.world(), 1);
 }
