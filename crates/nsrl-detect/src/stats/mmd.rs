@@ -19,7 +19,7 @@
 //! ```
 
 use crate::error::{DetectError, Result};
-use crate::stats::permutation::{permutation_test, Groups, TestResult};
+use crate::stats::permutation::{permutation_test, units, Groups, TestResult};
 use crate::util::{median_in_place, sq_dist};
 use serde::{Deserialize, Serialize};
 
@@ -50,29 +50,23 @@ pub fn median_heuristic(rows: &[&[f64]]) -> f64 {
     if !(s > 0.0 && s.is_finite()) {
         return 1.0;
     }
-    let scaled = crate::limits::scaled(rows, s);
-    let refs: Vec<&[f64]> = scaled.iter().map(|r| r.as_slice()).collect();
-    let m = median_distance(&refs) * s;
+    median_sigma(&pair_sq_dists(&crate::limits::scaled(rows, s)), s)
+}
+
+/// The median heuristic's σ from the pairs' squared distances of rows
+/// scaled by `s`: the median distance times `s`; 1 when that is 0, not
+/// finite, or there are no pairs.
+fn median_sigma(d2: &[f64], s: f64) -> f64 {
+    if d2.is_empty() {
+        return 1.0;
+    }
+    let mut d: Vec<f64> = d2.iter().map(|v| v.sqrt()).collect();
+    let m = median_in_place(&mut d) * s;
     if m > 0.0 && m.is_finite() {
         m
     } else {
         1.0
     }
-}
-
-/// The raw median of the pairwise distances (0 for fewer than two rows).
-fn median_distance(rows: &[&[f64]]) -> f64 {
-    let n = rows.len();
-    if n < 2 {
-        return 0.0;
-    }
-    let mut d = Vec::with_capacity(n * (n - 1) / 2);
-    for i in 0..n {
-        for j in i + 1..n {
-            d.push(sq_dist(rows[i], rows[j]).sqrt());
-        }
-    }
-    median_in_place(&mut d)
 }
 
 /// The pooled rows scaled by their largest magnitude `s`, and σ in those
@@ -93,30 +87,30 @@ pub(crate) fn kernel_matrix(rows: &[Vec<f64>], sigma: f64) -> Vec<f64> {
     kernel_from_dists(&pair_sq_dists(rows), rows.len(), sigma)
 }
 
-/// The kernel value of a squared distance at g = 1 / (2σ²).
-fn rbf(g: f64, d2: f64) -> f64 {
-    if d2 == 0.0 {
-        1.0
-    } else {
-        (-g * d2).exp()
+/// Calls `f(i, j, k(x_i, x_j))` for every pair i ≤ j of `n` rows, row by
+/// row, the diagonal (k = 1) first in each row, from the squared distances
+/// of the pairs i < j ([`pair_sq_dists`]'s order).
+fn each_kernel_pair(d2: &[f64], n: usize, sigma: f64, mut f: impl FnMut(usize, usize, f64)) {
+    let g = 1.0 / (2.0 * sigma * sigma);
+    let mut pair = 0;
+    for i in 0..n {
+        f(i, i, 1.0);
+        for j in i + 1..n {
+            let d = d2[pair];
+            pair += 1;
+            f(i, j, if d == 0.0 { 1.0 } else { (-g * d).exp() });
+        }
     }
 }
 
 /// The N × N kernel matrix from the pairs' squared distances
 /// ([`pair_sq_dists`]'s order).
 fn kernel_from_dists(d2: &[f64], n: usize, sigma: f64) -> Vec<f64> {
-    let g = 1.0 / (2.0 * sigma * sigma);
     let mut k = vec![0.0; n * n];
-    let mut pair = 0;
-    for i in 0..n {
-        k[i * n + i] = 1.0;
-        for j in i + 1..n {
-            let v = rbf(g, d2[pair]);
-            pair += 1;
-            k[i * n + j] = v;
-            k[j * n + i] = v;
-        }
-    }
+    each_kernel_pair(d2, n, sigma, |i, j, v| {
+        k[i * n + j] = v;
+        k[j * n + i] = v;
+    });
     k
 }
 
@@ -225,53 +219,46 @@ pub fn mmd_test(
             return Err(crate::error::bad("bandwidth", s, "a finite number > 0"));
         }
     }
+    let n = pooled.len();
     let s = crate::limits::max_abs(&pooled);
     let (d2, sigma_out, sigma) = if s > 0.0 && s.is_finite() {
         // The rows that median_heuristic and scale_with_sigma both scale
         // by s, and their squared distances, computed once.
-        let scaled = crate::limits::scaled(&pooled, s);
-        let d2 = pair_sq_dists(&scaled);
+        let d2 = pair_sq_dists(&crate::limits::scaled(&pooled, s));
         let sigma = match bandwidth {
-            Bandwidth::Median => {
-                let mut d: Vec<f64> = d2.iter().map(|v| v.sqrt()).collect();
-                let m = median_in_place(&mut d) * s;
-                if m > 0.0 && m.is_finite() {
-                    m
-                } else {
-                    1.0
-                }
-            }
+            Bandwidth::Median => median_sigma(&d2, s),
             Bandwidth::Fixed(f) => f,
         };
         (d2, sigma, sigma / s)
     } else {
-        // All rows zero: every distance is 0 and σ is 1 (or the given one).
+        // All rows zero (they are finite): every distance is 0 and σ is 1
+        // (or the given one).
         let sigma = match bandwidth {
             Bandwidth::Median => 1.0,
             Bandwidth::Fixed(f) => f,
         };
-        let d2 = pair_sq_dists(&crate::limits::scaled(&pooled, 0.0));
-        (d2, sigma, sigma)
+        (vec![0.0; n * (n - 1) / 2], sigma, sigma)
     };
-    let n = pooled.len();
     let test = match groups {
-        Some(gr) => {
-            let unit = unit_of_rows(gr);
-            let units = unit.iter().max().map_or(0, |u| u + 1);
-            // Block sums G[u][v] = Σ_{i ∈ u, j ∈ v} k(x_i, x_j), diagonal
-            // entries (k = 1) included.
-            let g = 1.0 / (2.0 * sigma * sigma);
-            let mut blocks = vec![0.0; units * units];
-            let mut pair = 0;
-            for i in 0..n {
-                blocks[unit[i] * units + unit[i]] += 1.0;
-                for j in i + 1..n {
-                    let v = rbf(g, d2[pair]);
-                    pair += 1;
-                    blocks[unit[i] * units + unit[j]] += v;
-                    blocks[unit[j] * units + unit[i]] += v;
+        Some(_) => {
+            // Each pooled row's unit, as the permutation test moves them.
+            let (unit_rows, _) = units(x.len(), y.len(), groups)?;
+            let units = unit_rows.len();
+            let mut unit = vec![0; n];
+            for (u, rows) in unit_rows.iter().enumerate() {
+                for &i in rows {
+                    unit[i] = u;
                 }
             }
+            // Block sums G[u][v] = Σ_{i ∈ u, j ∈ v} k(x_i, x_j), diagonal
+            // entries (k = 1) included.
+            let mut blocks = vec![0.0; units * units];
+            each_kernel_pair(&d2, n, sigma, |i, j, v| {
+                blocks[unit[i] * units + unit[j]] += v;
+                if i != j {
+                    blocks[unit[j] * units + unit[i]] += v;
+                }
+            });
             let mut in_a = vec![false; units];
             permutation_test(x.len(), y.len(), groups, permutations, seed, |a, b| {
                 in_a.iter_mut().for_each(|f| *f = false);
@@ -305,28 +292,6 @@ fn pair_sq_dists(rows: &[Vec<f64>]) -> Vec<f64> {
         }
     }
     d
-}
-
-/// Each pooled row's unit (A's groups first, then B's, numbered in order of
-/// first appearance): the units the permutation test moves.
-fn unit_of_rows(g: Groups<'_>) -> Vec<usize> {
-    let mut out = Vec::with_capacity(g.a.len() + g.b.len());
-    let mut next = 0;
-    for labels in [g.a, g.b] {
-        let mut seen: Vec<(i64, usize)> = Vec::new();
-        for &l in labels {
-            let u = match seen.iter().find(|(k, _)| *k == l) {
-                Some(&(_, u)) => u,
-                None => {
-                    seen.push((l, next));
-                    next += 1;
-                    next - 1
-                }
-            };
-            out.push(u);
-        }
-    }
-    out
 }
 
 /// MMD²_u from the units' kernel block sums, the units in sample A and the

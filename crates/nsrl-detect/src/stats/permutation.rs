@@ -38,7 +38,11 @@ pub struct Groups<'a> {
 
 /// Units that are permuted: each a list of pooled row indices (A's rows are
 /// `0..n_a`, B's `n_a..n_a + n_b`).
-fn units(n_a: usize, n_b: usize, groups: Option<Groups<'_>>) -> Result<(Vec<Vec<usize>>, usize)> {
+pub(crate) fn units(
+    n_a: usize,
+    n_b: usize,
+    groups: Option<Groups<'_>>,
+) -> Result<(Vec<Vec<usize>>, usize)> {
     match groups {
         None => Ok(((0..n_a + n_b).map(|i| vec![i]).collect(), n_a)),
         Some(g) => {
